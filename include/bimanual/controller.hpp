@@ -1,0 +1,98 @@
+#pragma once
+/// The assembly of [Shahbazi] sections II-III: at each control step, from (q, v) and an object
+/// reference, the terms of section II, the desired acceleration (21), the torque (10) under the
+/// chosen cost (13) or (14)-(15), the contact forces (12) and (2), and their split (16).
+/// After construction a step allocates no heap memory.
+
+#include "bimanual/combined_dynamics.hpp"
+#include "bimanual/contact_force.hpp"
+#include "bimanual/costs.hpp"
+#include "bimanual/force_decomposition.hpp"
+#include "bimanual/grasp_jacobian.hpp"
+#include "bimanual/grasp_map.hpp"
+#include "bimanual/inverse_dynamics.hpp"
+#include "bimanual/object_task.hpp"
+#include "bimanual/projector.hpp"
+#include "bimanual/robot_terms.hpp"
+#include "bimanual/system_model.hpp"
+
+#include <Eigen/Core>
+
+#include <memory>
+
+namespace bimanual {
+
+struct ControllerSettings {
+  CostKind cost = CostKind::Torque;
+  Eigen::MatrixXd W_tau;     ///< (nu, nu) torque weight, eq. (13); empty = identity
+  Eigen::VectorXd b_tau;     ///< (nu) linear torque cost, eq. (13); empty = zero
+  Eigen::MatrixXd W_lambda;  ///< (2k, 2k) contact-force weight, eq. (14); empty = identity
+  ObjectTaskGains gains;     ///< eq. (21); empty Kp, Kd = 100 I and 20 I
+  double rank_tolerance = 1e-9;  ///< relative threshold of the rank checks
+};
+
+/// Every buffer of one control step, named after the paper's symbols.
+struct Workspace {
+  explicit Workspace(const SystemModel& system);
+  RobotTerms robot;            ///< M, h, J_a, J_b, Jdot_i v: eq. (1)
+  GraspMap grasp;              ///< z_o, v_o, G_oa, G_ob, Gdot_ob, G_o: eqs. (2)-(5)
+  GraspJacobian grasp_jacobian;  ///< J_g, Jdot_g v, J_ob: eqs. (5)-(7)
+  CombinedDynamics dynamics;   ///< M_o, h_o, M_hat, h_hat: eq. (8)
+  Projector projector;         ///< Q_hat, R_hat, P_QR: eq. (11)
+  ObjectTask task;             ///< a_des: eq. (21)
+  HandJacobianQR hand_qr;      ///< J^T = Q [R; 0], C: eq. (14)
+  ContactForceCost contact_cost;  ///< W_c, W_tau, b_tau: eq. (15)
+  InverseDynamics inverse_dynamics;  ///< tau: eq. (10)
+  ContactForce contact;        ///< lambda_a, lambda_b: eqs. (12), (2)
+  ForceDecomposition split;    ///< lambda_m, lambda_s: eq. (16)
+  Eigen::VectorXd tau0;        ///< (nu) tau0 of eq. (10) under the torque cost: -b_tau
+};
+
+class Controller {
+ public:
+  /// Copies `system`. Throws InvalidArgument for weights that are not symmetric positive
+  /// definite or of the wrong size.
+  explicit Controller(const SystemModel& system, const ControllerSettings& settings = {});
+
+  const SystemModel& system() const { return *system_; }
+  const ControllerSettings& settings() const { return settings_; }
+  const Workspace& workspace() const { return ws_; }
+
+  /// Section II at (q, v): M, h, J_a, J_b, Jdot v, G_oa, G_ob, Gdot_ob, G_o, J_g, M_hat, h_hat,
+  /// z_o, v_o, and the projector of eq. (11). Checks sizes and finiteness.
+  void computeTerms(const Eigen::Ref<const Eigen::VectorXd>& q,
+                    const Eigen::Ref<const Eigen::VectorXd>& v);
+  /// Eq. (21) at the state of the last computeTerms.
+  const Eigen::VectorXd& computeDesiredAcceleration(const ObjectReference& reference);
+  /// Eqs. (10), (12), (2), (16) [and (14)-(15) for the contact-force cost] for a_des.
+  const Eigen::VectorXd& computeTorque(const Eigen::Ref<const Eigen::VectorXd>& a_des);
+  /// One control step: computeTerms, computeDesiredAcceleration, computeTorque. Returns tau.
+  const Eigen::VectorXd& step(const Eigen::Ref<const Eigen::VectorXd>& q,
+                              const Eigen::Ref<const Eigen::VectorXd>& v,
+                              const ObjectReference& reference);
+
+  /// Results of the last computeTorque / step.
+  const Eigen::VectorXd& tau() const { return ws_.inverse_dynamics.tau; }
+  const Eigen::VectorXd& aDes() const { return a_des_; }
+  const Eigen::VectorXd& lambda() const { return ws_.contact.lambda; }
+  const Eigen::VectorXd& lambdaA() const { return ws_.contact.lambda_a; }
+  const Eigen::VectorXd& lambdaB() const { return ws_.contact.lambda_b; }
+  const Eigen::VectorXd& lambdaMotion() const { return ws_.split.lambda_m; }
+  const Eigen::VectorXd& lambdaSqueeze() const { return ws_.split.lambda_s; }
+  /// The weight W and tau0 that eq. (10) used in the last computeTorque.
+  const Eigen::MatrixXd& weight() const;
+  const Eigen::VectorXd& tau0() const;
+
+  /// Checks an object reference (sizes, finite values, rotation matrix).
+  void checkReference(const ObjectReference& reference) const;
+
+ private:
+  std::shared_ptr<const SystemModel> system_;
+  ControllerSettings settings_;
+  Workspace ws_;
+  Eigen::VectorXd q_, v_;  ///< state of the last computeTerms
+  Eigen::VectorXd a_des_;
+  bool terms_ready_ = false;
+};
+
+}  // namespace bimanual

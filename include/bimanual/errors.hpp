@@ -1,0 +1,63 @@
+#pragma once
+/// Exceptions of the bimanual library. Every message names the argument, what was expected and what
+/// was received; a numerical failure carries the measured number. The Python bindings raise
+/// InvalidArgumentError (a ValueError) and SingularConfigurationError (a RuntimeError) with the same
+/// text.
+
+#include <Eigen/Core>
+
+#include <stdexcept>
+#include <string>
+
+namespace bimanual {
+
+/// A caller passed a value of the wrong size, a non-finite number, a weight that is not symmetric
+/// positive definite, or an unknown name.
+class InvalidArgument : public std::invalid_argument {
+ public:
+  using std::invalid_argument::invalid_argument;
+};
+
+/// A frame name that the robot model does not have; the message lists the frames it has.
+class UnknownFrame : public InvalidArgument {
+ public:
+  using InvalidArgument::InvalidArgument;
+};
+
+/// A robot description that cannot be read (missing file, malformed URDF or archive).
+class ModelFileError : public InvalidArgument {
+ public:
+  using InvalidArgument::InvalidArgument;
+};
+
+/// A configuration at which the method is undefined: a grasp Jacobian J_g or a stacked hand
+/// Jacobian J of rank below its row count, or an actuation that cannot produce the
+/// constraint-consistent motions (P S^T of rank below nv - k).
+class SingularConfiguration : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+namespace detail {
+
+/// Throws InvalidArgument unless `x` has `expected` entries and all of them are finite.
+/// `what` describes the expected size in words, e.g. "model.nq".
+void checkVector(const Eigen::Ref<const Eigen::VectorXd>& x, Eigen::Index expected,
+                 const char* name, const char* what);
+
+/// Throws InvalidArgument unless `X` is `rows` x `cols` and finite.
+void checkMatrix(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::Index rows, Eigen::Index cols,
+                 const char* name);
+
+/// Throws InvalidArgument unless `W` is n x n, finite, symmetric (to a relative 1e-10) and
+/// positive definite. `what` says what it weighs.
+void checkWeight(const Eigen::Ref<const Eigen::MatrixXd>& W, Eigen::Index n, const char* name);
+
+/// Throws InvalidArgument unless `x` is finite and positive.
+void checkPositive(double x, const char* name);
+
+/// "3.1e-13": a number formatted for messages.
+std::string fmt(double x);
+
+}  // namespace detail
+}  // namespace bimanual

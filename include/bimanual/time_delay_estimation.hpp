@@ -1,0 +1,81 @@
+#pragma once
+/// Object-model-free control by time-delayed estimation, [Shahbazi] section III-C, eqs. (17)-(20).
+///
+/// The controller knows the arms but only a rough object: a diagonal inertia M_bar_o and an
+/// assumed CoM (e.g. midway between the grasp points). With M_bar_1 = G_ob^-T M_bar_o G_ob^-1,
+///   tau_nom(a) = (P S^T)^# P ((M + J_b^T M_bar_1 J_b) a + h)                        eq. (17)
+///   H(t - L)   = tau(t - L) - tau_nom(a_measured)(t - L)                            eq. (19)
+///   tau(t)     = tau_nom(a_des)(t) + H(t - L)                                       eq. (20)
+/// and the force prediction lambda_hat = C (M a_des + h - S^T tau), eq. (14), uses no object
+/// model at all. The delay L is `delay_steps` control periods (default 1). The torque cost is
+/// 1/2 tau^T W_tau tau (tau0 = 0, as in the paper).
+///
+/// The caller supplies, at step t, the joint acceleration measured over the previous control
+/// period. From joint encoders: a(t-1) ~ (v(t) - v(t-1)) / dt, the backward difference of the
+/// velocities (filtered velocities if they are noisy); it is the mean acceleration under the
+/// torque held during that period. Until `delay_steps` such measurements have arrived, H = 0.
+
+#include "bimanual/controller.hpp"
+
+#include <Eigen/Core>
+
+#include <vector>
+
+namespace bimanual {
+
+struct ModelFreeSettings {
+  ControllerSettings controller;  ///< W_tau, gains, rank tolerance (the cost is the torque cost)
+  int delay_steps = 1;            ///< L / control period, >= 1
+};
+
+/// A rough object for the model-free controller: CoM at the midpoint of the two grasp points at
+/// configuration q, object frame with orientation `rotation` (world) there, mass `mass` and a
+/// diagonal inertia `inertia_diagonal` (object frame).
+ObjectModel roughObjectMidway(const SystemModel& system, const Eigen::VectorXd& q, double mass,
+                              const Eigen::Vector3d& inertia_diagonal,
+                              const Eigen::Matrix3d& rotation = Eigen::Matrix3d::Identity());
+
+class ModelFreeController {
+ public:
+  /// `rough_system` carries the rough object (see roughObjectMidway).
+  ModelFreeController(const SystemModel& rough_system, const ModelFreeSettings& settings = {});
+
+  /// One control step, eq. (20). `a_measured` is the joint acceleration measured over the
+  /// previous control period (ignored at the first step). Returns tau. Allocates nothing.
+  const Eigen::VectorXd& step(const Eigen::Ref<const Eigen::VectorXd>& q,
+                              const Eigen::Ref<const Eigen::VectorXd>& v,
+                              const ObjectReference& reference,
+                              const Eigen::Ref<const Eigen::VectorXd>& a_measured);
+  /// Forgets the delayed estimates (H = 0 again).
+  void reset();
+
+  const Eigen::VectorXd& tau() const { return tau_; }
+  /// (2k) predicted contact force [lambda_a; lambda_b], eq. (14).
+  const Eigen::VectorXd& lambdaPredicted() const { return lambda_hat_; }
+  /// (nu) the estimate H(t - L) used in the last step, eq. (19).
+  const Eigen::VectorXd& estimate() const { return H_used_; }
+  /// True once H comes from measurements (after delay_steps steps).
+  bool estimateReady() const { return ready_; }
+  const Eigen::VectorXd& aDes() const { return base_.workspace().task.a_des; }
+  const Controller& base() const { return base_; }
+  int delaySteps() const { return delay_; }
+
+ private:
+  Controller base_;  ///< terms, projector and eq. (21) with the rough object
+  int delay_;
+  InverseDynamics id_;
+  HandJacobianQR hand_qr_;
+  Eigen::MatrixXd PM_;      ///< (nv - k, nv) P (M + J_ob^T M_bar_o J_ob)
+  Eigen::VectorXd Ph_;      ///< (nv - k) P h
+  Eigen::MatrixXd K_prev_;  ///< (nu, nv) A^# P M_bar_hat at the previous step
+  Eigen::VectorXd c_prev_;  ///< (nu) tau - A^# P h at the previous step
+  bool have_prev_ = false;
+  std::vector<Eigen::VectorXd> ring_;  ///< the last delay_steps estimates H
+  int ring_head_ = 0, ring_count_ = 0;
+  bool ready_ = false;
+  Eigen::VectorXd H_used_, tau_, tau_nom_, Ah_, lambda_hat_, scratch_nv_, zero_nu_;
+  Eigen::MatrixXd Mbar_hat_;  ///< (nv, nv) M + J_ob^T M_bar_o J_ob
+  Eigen::MatrixXd MoJob_;     ///< (k, nv)
+};
+
+}  // namespace bimanual

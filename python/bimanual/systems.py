@@ -1,0 +1,123 @@
+"""Ready-made systems and the bridge to Pinocchio's Python package."""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from bimanual._core import (
+    InvalidArgumentError,
+    ObjectModel,
+    PlanarPaperParameters,
+    SystemModel,
+    TaskSpace,
+    paper_planar_system_from,
+)
+
+PAPER_VARIANTS = ("paper", "authors")
+
+
+def paper_planar_system(variant: str = "paper", **overrides) -> SystemModel:
+    """The planar system of [Shahbazi] section IV, with q0 as its reference configuration.
+
+    variant: "paper" (the printed text) or "authors" (what appear to be the authors' settings:
+    q0's third joints at -pi/6, +pi/6, third link inertia from 1.5 kg, no gravity, joint damping
+    2 N m s/rad). Keyword overrides set PlanarPaperParameters fields, e.g. ``gravity=0.0``.
+    """
+    if variant == "paper":
+        params = PlanarPaperParameters.paper()
+    elif variant == "authors":
+        params = PlanarPaperParameters.authors()
+    else:
+        raise InvalidArgumentError(
+            f"variant: expected one of {PAPER_VARIANTS}, got {variant!r}"
+        )
+    for name, value in overrides.items():
+        if not hasattr(params, name) or name.startswith("_"):
+            fields = sorted(n for n in dir(params) if not n.startswith("_") and n not in ("paper", "authors"))
+            raise InvalidArgumentError(f"{name}: unknown parameter; expected one of {fields}")
+        setattr(params, name, value)
+    return paper_planar_system_from(params)
+
+
+def example_robot_data_dir() -> Path:
+    """The `robots` folder of the example-robot-data package (URDFs ship inside the wheel)."""
+    for entry in sys.path:
+        candidate = Path(entry) / "cmeel.prefix" / "share" / "example-robot-data" / "robots"
+        if candidate.is_dir():
+            return candidate
+    raise InvalidArgumentError(
+        "example-robot-data: expected the package's robots folder under "
+        "<site-packages>/cmeel.prefix/share, found none; pip install example-robot-data"
+    )
+
+
+#: Baxter's joints that are not its arms' 14: locked at zero.
+BAXTER_LOCKED_JOINTS = (
+    "head_pan",
+    "l_gripper_l_finger_joint",
+    "l_gripper_r_finger_joint",
+    "r_gripper_l_finger_joint",
+    "r_gripper_r_finger_joint",
+)
+
+#: A comfortable two-handed holding posture of Baxter's arms (right arm s0..w2, then left).
+BAXTER_Q_HOLD = np.array(
+    [0.55, -0.55, 0.35, 1.25, -0.25, 0.85, 0.15, -0.55, -0.55, -0.35, 1.25, 0.25, 0.85, -0.15]
+)
+
+
+def baxter_box_system(
+    q: np.ndarray | None = None,
+    mass: float = 2.0,
+    size: tuple[float, float, float] = (0.3, 0.2, 0.2),
+) -> SystemModel:
+    """Baxter's two arms (n = 14, spatial, k = 6) holding a solid box.
+
+    Arm a is the right arm (grasp frame ``right_hand``), arm b the left (``left_hand``). The box's
+    CoM sits midway between the hands at configuration ``q`` (default BAXTER_Q_HOLD) with the
+    world's orientation; the grasp placements follow from that pose, so the chain closes at q,
+    which becomes the reference configuration.
+    """
+    urdf = example_robot_data_dir() / "baxter_description" / "urdf" / "baxter.urdf"
+    placeholder = ObjectModel()
+    system = SystemModel.from_urdf_file(
+        str(urdf), "right_hand", "left_hand", TaskSpace.SPATIAL, placeholder,
+        list(BAXTER_LOCKED_JOINTS),
+    )
+    q = BAXTER_Q_HOLD.copy() if q is None else np.asarray(q, dtype=float)
+    T_a, T_b = system.hand_poses(q)
+    T_o = np.eye(4)
+    T_o[:3, 3] = 0.5 * (T_a[:3, 3] + T_b[:3, 3])
+    x, y, z = size
+    inertia = mass / 12.0 * np.diag([y * y + z * z, x * x + z * z, x * x + y * y])
+    system.object = ObjectModel.from_poses(mass, inertia, T_o, T_a, T_b)
+    system.reference_configuration = q
+    return system
+
+
+def from_pinocchio(model, frame_a: str, frame_b: str, task_space: TaskSpace,
+                   obj: ObjectModel) -> SystemModel:
+    """Build a SystemModel from a ``pinocchio.Model`` held in Python (the ``pin`` package).
+
+    The model crosses into the C++ core as Pinocchio's Boost text archive
+    (``model.saveToString()``): a one-time copy at construction whose cost grows with the model
+    (time it with ``python examples/pinocchio_interop.py``); nothing of it happens in the loop.
+    """
+    if not hasattr(model, "saveToString"):
+        raise InvalidArgumentError(
+            f"model: expected a pinocchio.Model, got {type(model).__name__}"
+        )
+    return SystemModel.from_serialized_robot(model.saveToString(), frame_a, frame_b, task_space, obj)
+
+
+def to_pinocchio(system: SystemModel):
+    """The system's robot as a ``pinocchio.Model`` (a copy through the text archive)."""
+    import pinocchio
+
+    model = pinocchio.Model()
+    model.loadFromString(system.serialized_robot())
+    return model

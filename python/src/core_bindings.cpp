@@ -1,0 +1,428 @@
+// nanobind module bimanual._core: a thin, documented binding of the C++ core. numpy in, numpy
+// out (copies). One call of Controller.step is one crossing into C++.
+// No Pinocchio algorithm header here: it keeps this translation unit quick to compile.
+#include <nanobind/eigen/dense.h>
+#include <nanobind/nanobind.h>
+#include <nanobind/stl/array.h>
+#include <nanobind/stl/optional.h>
+#include <nanobind/stl/pair.h>
+#include <nanobind/stl/string.h>
+#include <nanobind/stl/vector.h>
+
+#include <bimanual/bimanual.hpp>
+
+#include <optional>
+
+namespace nb = nanobind;
+using namespace nb::literals;
+using namespace bimanual;
+
+using Vec = Eigen::VectorXd;
+using Mat = Eigen::MatrixXd;
+using CRef = Eigen::Ref<const Eigen::VectorXd>;
+using CMRef = Eigen::Ref<const Eigen::MatrixXd>;
+
+namespace {
+
+PyObject* g_error = nullptr;
+PyObject* g_invalid = nullptr;
+PyObject* g_unknown_frame = nullptr;
+PyObject* g_model_file = nullptr;
+PyObject* g_singular = nullptr;
+
+PyObject* newException(nb::module_& m, const char* name, PyObject* bases, const char* doc) {
+  const std::string qualified = std::string("bimanual.") + name;
+  PyObject* type = PyErr_NewExceptionWithDoc(qualified.c_str(), doc, bases, nullptr);
+  Py_DECREF(bases);
+  m.attr(name) = nb::handle(type);
+  return type;
+}
+
+/// A gain given as a number (times identity) or a k x k matrix.
+Mat gainMatrix(nb::handle value, int k, const char* name) {
+  if (nb::isinstance<nb::float_>(value) || nb::isinstance<nb::int_>(value))
+    return nb::cast<double>(value) * Mat::Identity(k, k);
+  try {
+    return nb::cast<Mat>(value);
+  } catch (const nb::cast_error&) {
+    throw InvalidArgument(std::string(name) + ": expected a number or a " + std::to_string(k) +
+                          "x" + std::to_string(k) + " matrix");
+  }
+}
+
+ObjectReference planarReference(const CRef& z, const CRef& v, const CRef& vdot) {
+  detail::checkVector(z, 3, "z_des", "planar (x, y, theta)");
+  detail::checkVector(v, 3, "v_des", "planar task dimension k = 3");
+  detail::checkVector(vdot, 3, "vdot_des", "planar task dimension k = 3");
+  return ObjectReference::planar(z, v, vdot);
+}
+
+ObjectReference spatialReference(const Eigen::Matrix4d& pose, const CRef& v, const CRef& vdot) {
+  detail::checkVector(v, 6, "v_des", "spatial task dimension k = 6");
+  detail::checkVector(vdot, 6, "vdot_des", "spatial task dimension k = 6");
+  detail::checkMatrix(pose, 4, 4, "pose_des");
+  return ObjectReference::spatial(pose, v, vdot);
+}
+
+/// Either a planar z (3,) or a spatial pose (4, 4).
+ObjectReference anyReference(const SystemModel& s, nb::handle pose, const CRef& v,
+                             const CRef& vdot) {
+  if (s.taskSpace() == TaskSpace::Planar) return planarReference(nb::cast<Vec>(pose), v, vdot);
+  Mat T;
+  try {
+    T = nb::cast<Mat>(pose);
+  } catch (const nb::cast_error&) {
+    throw InvalidArgument("pose_des: expected a 4x4 homogeneous matrix in spatial mode");
+  }
+  detail::checkMatrix(T, 4, 4, "pose_des");
+  return spatialReference(T, v, vdot);
+}
+
+nb::dict termsDict(const Workspace& ws) {
+  nb::dict d;
+  const auto& r = ws.robot;
+  const auto& g = ws.grasp;
+  const auto& gj = ws.grasp_jacobian;
+  const auto& cd = ws.dynamics;
+  const auto& p = ws.projector;
+  d["M"] = Mat(r.M);
+  d["h"] = Vec(r.h);
+  d["J_a"] = Mat(r.J_a);
+  d["J_b"] = Mat(r.J_b);
+  d["J"] = Mat(r.J);
+  d["Jdot_a_v"] = Vec(r.Jdot_a_v);
+  d["Jdot_b_v"] = Vec(r.Jdot_b_v);
+  d["v_a"] = Vec(r.v_a);
+  d["v_b"] = Vec(r.v_b);
+  d["p_a"] = Vec(r.p_a);
+  d["p_b"] = Vec(r.p_b);
+  d["R_a"] = Mat(r.R_a);
+  d["R_b"] = Mat(r.R_b);
+  d["p_o"] = Vec(g.p_o);
+  d["R_o"] = Mat(g.R_o);
+  d["z_o"] = Vec(g.z_o);
+  d["v_o"] = Vec(g.v_o);
+  d["p_oa"] = Vec(g.p_oa);
+  d["p_ob"] = Vec(g.p_ob);
+  d["G_oa"] = Mat(g.G_oa);
+  d["G_ob"] = Mat(g.G_ob);
+  d["G_ob_inv"] = Mat(g.G_ob_inv);
+  d["Gdot_oa"] = Mat(g.Gdot_oa);
+  d["Gdot_ob"] = Mat(g.Gdot_ob);
+  d["G_o"] = Mat(g.G_o);
+  d["closure_position_error"] = g.closure_position_error;
+  d["closure_orientation_error"] = g.closure_orientation_error;
+  d["G_ab"] = Mat(gj.G_ab);
+  d["J_g"] = Mat(gj.J_g);
+  d["Jdot_g_v"] = Vec(gj.Jdot_g_v);
+  d["J_ob"] = Mat(gj.J_ob);
+  d["Jdot_ob_v"] = Vec(gj.Jdot_ob_v);
+  d["M_o"] = Mat(cd.M_o);
+  d["h_o"] = Vec(cd.h_o);
+  d["M_hat"] = Mat(cd.M_hat);
+  d["h_hat"] = Vec(cd.h_hat);
+  d["Q_hat"] = Mat(p.Q_hat);
+  d["R_hat"] = Mat(p.R_hat);
+  d["P_qr"] = Mat(p.P);
+  return d;
+}
+
+const char* kTermsDoc = R"(Terms of [Shahbazi] section II at the state of the last compute_terms/step, as a dict
+of numpy copies keyed by the paper's symbols (world-aligned frames, linear part first):
+
+  M (nv, nv), h (nv)                  eq. (1); h includes the joint damping
+  J_a, J_b (k, nv), J (2k, nv)        hand Jacobians
+  Jdot_a_v, Jdot_b_v (k)              Jdot_i v
+  v_a, v_b (k), p_a, p_b, R_a, R_b    hand velocities and placements
+  p_o, R_o, z_o (k), v_o (k)          object pose and velocity, eqs. (4)-(5)
+  p_oa, p_ob                          p_{o/i} = p_o - p_i
+  G_oa, G_ob, G_ob_inv, Gdot_oa, Gdot_ob (k, k), G_o (2k, k)   eqs. (2)-(3)
+  closure_position_error, closure_orientation_error           eq. (4) mismatch
+  G_ab (k, k)                         G_oa G_ob^-1
+  J_g (k, nv), Jdot_g_v (k)           grasp Jacobian, eq. (7)
+  J_ob (k, nv), Jdot_ob_v (k)         object Jacobian G_ob^-1 J_b and its drift
+  M_o (k, k), h_o (k)                 object dynamics, eq. (2)
+  M_hat (nv, nv), h_hat (nv)          combined dynamics, eq. (8)
+  Q_hat (nv, nv), R_hat (k, k), P_qr (nv-k, nv)   QR of J_g^T and the projector, eq. (11))";
+
+}  // namespace
+
+NB_MODULE(_core, m) {
+  m.doc() = "Compiled core of bimanual: analytic closed-chain inverse dynamics ([Shahbazi]).";
+
+  // --- exceptions --------------------------------------------------------------------------------
+  g_error = newException(m, "BimanualError", PyTuple_Pack(1, PyExc_Exception),
+                         "Root of the exceptions raised by bimanual.");
+  g_invalid = newException(m, "InvalidArgumentError", PyTuple_Pack(2, g_error, PyExc_ValueError),
+                           "Wrong size, non-finite value, bad weight or unknown name.");
+  g_unknown_frame = newException(m, "UnknownFrameError", PyTuple_Pack(1, g_invalid),
+                                 "A frame name the robot model does not have.");
+  g_model_file = newException(m, "ModelFileError", PyTuple_Pack(1, g_invalid),
+                              "A robot description that cannot be read.");
+  g_singular = newException(m, "SingularConfigurationError",
+                            PyTuple_Pack(2, g_error, PyExc_RuntimeError),
+                            "A configuration at which the method is undefined (rank loss).");
+  nb::register_exception_translator([](const std::exception_ptr& p, void*) {
+    try {
+      std::rethrow_exception(p);
+    } catch (const UnknownFrame& e) {
+      PyErr_SetString(g_unknown_frame, e.what());
+    } catch (const ModelFileError& e) {
+      PyErr_SetString(g_model_file, e.what());
+    } catch (const InvalidArgument& e) {
+      PyErr_SetString(g_invalid, e.what());
+    } catch (const SingularConfiguration& e) {
+      PyErr_SetString(g_singular, e.what());
+    }
+  });
+
+  // --- enums -------------------------------------------------------------------------------------
+  nb::enum_<TaskSpace>(m, "TaskSpace", "Task space of the grasp: PLANAR (k = 3) or SPATIAL (k = 6).")
+      .value("PLANAR", TaskSpace::Planar, "k = 3: (x, y, theta), rotations about z")
+      .value("SPATIAL", TaskSpace::Spatial, "k = 6: (x, y, z, rx, ry, rz)");
+  nb::enum_<CostKind>(m, "CostKind", "Cost that resolves the torque redundancy.")
+      .value("TORQUE", CostKind::Torque, "1/2 tau^T W_tau tau + b_tau^T tau, eq. (13)")
+      .value("CONTACT_FORCE", CostKind::ContactForce, "1/2 lambda^T W_lambda lambda, eqs. (14)-(15)");
+
+  // --- object ------------------------------------------------------------------------------------
+  nb::class_<ObjectModel>(m, "ObjectModel",
+                          "The rigidly held object: mass, inertia about its CoM (object frame), and "
+                          "the placements (4x4) of grasp frames a and b in the object frame.")
+      .def(nb::init<>())
+      .def_rw("mass", &ObjectModel::mass, "m_o [kg]")
+      .def_rw("inertia", &ObjectModel::inertia, "(3, 3) about the CoM, object frame [kg m^2]")
+      .def_rw("grasp_a", &ObjectModel::grasp_a, "(4, 4) placement of grasp frame a in the object frame")
+      .def_rw("grasp_b", &ObjectModel::grasp_b, "(4, 4) placement of grasp frame b in the object frame")
+      .def_static("from_poses", &ObjectModel::fromPoses, "mass"_a, "inertia"_a, "object_pose"_a,
+                  "hand_a_pose"_a, "hand_b_pose"_a,
+                  "Object whose CoM frame is at object_pose (4x4, world) while the hands are at "
+                  "hand_a_pose, hand_b_pose: grasp_i = object_pose^-1 hand_i_pose.")
+      .def_static("planar", &ObjectModel::planar, "mass"_a, "izz"_a, "grasp_a"_a, "grasp_b"_a,
+                  "Planar object; grasp_i = (x, y, theta) of grasp frame i in the object frame.")
+      .def("validate", &ObjectModel::validate, "Raise InvalidArgumentError naming a bad field.")
+      .def("__repr__", [](const ObjectModel& o) {
+        return "ObjectModel(mass=" + detail::fmt(o.mass) + ")";
+      });
+
+  // --- system ------------------------------------------------------------------------------------
+  nb::class_<SystemModel>(m, "SystemModel",
+                          "Two arms in one Pinocchio model, the two grasp frames, the object, the "
+                          "task space, joint damping and the actuation matrix S (constant).")
+      .def_static("from_urdf_file", &SystemModel::fromUrdfFile, "path"_a, "frame_a"_a,
+                  "frame_b"_a, "task_space"_a, "object"_a,
+                  "locked_joints"_a = std::vector<std::string>(), "q_locked"_a = Vec(),
+                  "Load the robot from a URDF file; locked_joints are fixed at q_locked "
+                  "(neutral if empty).")
+      .def_static("from_urdf_string", &SystemModel::fromUrdfString, "xml"_a, "frame_a"_a,
+                  "frame_b"_a, "task_space"_a, "object"_a,
+                  "locked_joints"_a = std::vector<std::string>(), "q_locked"_a = Vec(),
+                  "As from_urdf_file, from the URDF's XML text.")
+      .def_static("from_serialized_robot", &SystemModel::fromSerializedRobot, "archive"_a,
+                  "frame_a"_a, "frame_b"_a, "task_space"_a, "object"_a,
+                  "From pinocchio.Model.saveToString() (see bimanual.from_pinocchio).")
+      .def("serialized_robot", &SystemModel::serializedRobot,
+           "The robot model as a Boost text archive: pinocchio.Model().loadFromString(s).")
+      .def_prop_ro("nq", &SystemModel::nq)
+      .def_prop_ro("nv", &SystemModel::nv)
+      .def_prop_ro("k", &SystemModel::k, "constrained directions per hand (3 or 6)")
+      .def_prop_ro("nu", &SystemModel::nu, "number of actuators (rows of S)")
+      .def_prop_ro("task_space", &SystemModel::taskSpace)
+      .def_prop_ro("frame_a", &SystemModel::frameNameA)
+      .def_prop_ro("frame_b", &SystemModel::frameNameB)
+      .def_prop_ro("frame_names", &SystemModel::frameNames)
+      .def_prop_ro("joint_names", &SystemModel::jointNames)
+      .def_prop_rw("object", &SystemModel::object, &SystemModel::setObject, "the ObjectModel (a copy)")
+      .def_prop_rw("damping", &SystemModel::damping, &SystemModel::setDamping,
+                   "(nv) viscous joint damping, h includes diag(d) v [N m s/rad]")
+      .def_prop_rw("actuation", &SystemModel::actuation, &SystemModel::setActuation,
+                   "(nu, nv) actuation matrix S of eq. (1)")
+      .def_prop_rw("gravity", &SystemModel::gravity, &SystemModel::setGravity,
+                   "(3) gravity on arms and object [m/s^2]")
+      .def_prop_rw("reference_configuration", &SystemModel::referenceConfiguration,
+                   &SystemModel::setReferenceConfiguration,
+                   "(nq) a configuration at which the chain closes (e.g. the paper's q0)")
+      .def("neutral_configuration", &SystemModel::neutralConfiguration)
+      .def("hand_poses", &SystemModel::handPoses, "q"_a,
+           "World placements (4x4, 4x4) of grasp frames a and b at q.");
+
+  nb::class_<PlanarPaperParameters>(m, "PlanarPaperParameters",
+                                    "Parameters of the planar system of [Shahbazi] section IV.")
+      .def(nb::init<>())
+      .def_static("paper", &PlanarPaperParameters::paper, "The printed text.")
+      .def_static("authors", &PlanarPaperParameters::authors,
+                  "What appear to be the authors' settings: q0 third joints -pi/6, +pi/6; third "
+                  "link inertia from 1.5 kg; no gravity; damping 2 N m s/rad.")
+      .def_rw("link_mass", &PlanarPaperParameters::link_mass)
+      .def_rw("link_length", &PlanarPaperParameters::link_length)
+      .def_rw("link_inertia_mass", &PlanarPaperParameters::link_inertia_mass)
+      .def_rw("link_width", &PlanarPaperParameters::link_width)
+      .def_rw("base_x_a", &PlanarPaperParameters::base_x_a)
+      .def_rw("base_x_b", &PlanarPaperParameters::base_x_b)
+      .def_rw("q0", &PlanarPaperParameters::q0)
+      .def_rw("object_mass", &PlanarPaperParameters::object_mass)
+      .def_rw("object_izz", &PlanarPaperParameters::object_izz)
+      .def_rw("object_z0", &PlanarPaperParameters::object_z0)
+      .def_rw("gravity", &PlanarPaperParameters::gravity)
+      .def_rw("damping", &PlanarPaperParameters::damping);
+  m.def("paper_planar_system_from", &paperPlanarSystem, "parameters"_a,
+        "The planar system of [Shahbazi] section IV from PlanarPaperParameters.");
+
+  // --- reference and settings --------------------------------------------------------------------
+  nb::class_<ObjectReference>(m, "ObjectReference",
+                              "Reference of the object's CoM frame: pose, velocity and "
+                              "acceleration (k-vectors, world, linear first).")
+      .def_static("planar", &planarReference, "z_des"_a, "v_des"_a, "vdot_des"_a)
+      .def_static("spatial", &spatialReference, "pose_des"_a, "v_des"_a, "vdot_des"_a)
+      .def_rw("position", &ObjectReference::position)
+      .def_rw("rotation", &ObjectReference::rotation)
+      .def_rw("velocity", &ObjectReference::velocity)
+      .def_rw("acceleration", &ObjectReference::acceleration);
+
+  // --- controller --------------------------------------------------------------------------------
+  nb::class_<Controller>(m, "Controller",
+                         "Analytic inverse dynamics of [Shahbazi] sections II-III for one system: "
+                         "eq. (21) -> eq. (10) -> eqs. (12), (2), (16).")
+      .def(
+          "__init__",
+          [](Controller* self, const SystemModel& system, CostKind cost, std::optional<Mat> W_tau,
+             std::optional<Vec> b_tau, std::optional<Mat> W_lambda, nb::handle kp, nb::handle kd,
+             double posture_kp, double posture_kd, std::optional<Vec> q_posture,
+             double rank_tolerance) {
+            ControllerSettings s;
+            s.cost = cost;
+            if (W_tau) s.W_tau = *W_tau;
+            if (b_tau) s.b_tau = *b_tau;
+            if (W_lambda) s.W_lambda = *W_lambda;
+            s.gains.Kp = gainMatrix(kp, system.k(), "kp");
+            s.gains.Kd = gainMatrix(kd, system.k(), "kd");
+            s.gains.posture_kp = posture_kp;
+            s.gains.posture_kd = posture_kd;
+            if (q_posture) s.gains.q_posture = *q_posture;
+            s.rank_tolerance = rank_tolerance;
+            new (self) Controller(system, s);
+          },
+          "system"_a, nb::kw_only(), "cost"_a = CostKind::Torque, "W_tau"_a = nb::none(),
+          "b_tau"_a = nb::none(), "W_lambda"_a = nb::none(), "kp"_a = 100.0, "kd"_a = 20.0,
+          "posture_kp"_a = 0.0, "posture_kd"_a = 0.0, "q_posture"_a = nb::none(),
+          "rank_tolerance"_a = 1e-9,
+          "cost: CostKind.TORQUE (W_tau (nu, nu), b_tau (nu); default identity, zero) or "
+          "CostKind.CONTACT_FORCE (W_lambda (2k, 2k), default identity). kp, kd: object PD gains "
+          "of eq. (21), numbers or (k, k) matrices. posture_kp, posture_kd, q_posture: joint "
+          "posture in the null space of the object task (nv > 2k).")
+      .def_prop_ro("system", &Controller::system, nb::rv_policy::copy)
+      .def("compute_terms", &Controller::computeTerms, "q"_a, "v"_a,
+           "Section II at (q, v) and the projector of eq. (11); read them with terms().")
+      .def("terms", [](const Controller& c) { return termsDict(c.workspace()); }, kTermsDoc)
+      .def(
+          "desired_acceleration",
+          [](Controller& c, nb::handle pose, const CRef& v, const CRef& vdot) {
+            return Vec(c.computeDesiredAcceleration(anyReference(c.system(), pose, v, vdot)));
+          },
+          "pose_des"_a, "v_des"_a, "vdot_des"_a,
+          "Eq. (21) at the state of the last compute_terms: a_des (nv). pose_des is z = (x, y, "
+          "theta) in planar mode, a 4x4 pose in spatial mode.")
+      .def(
+          "torque", [](Controller& c, const CRef& a_des) { return Vec(c.computeTorque(a_des)); },
+          "a_des"_a,
+          "Eq. (10) under the cost for a given constraint-consistent a_des (nv), then the "
+          "contact forces (12), (2) and their split (16). Returns tau (nu).")
+      .def(
+          "step",
+          [](Controller& c, const CRef& q, const CRef& v, nb::handle pose, const CRef& v_des,
+             const CRef& vdot_des) {
+            return Vec(c.step(q, v, anyReference(c.system(), pose, v_des, vdot_des)));
+          },
+          "q"_a, "v"_a, "pose_des"_a, "v_des"_a, "vdot_des"_a,
+          "One control step in one call: terms, eq. (21), eq. (10), eqs. (12), (2), (16). "
+          "Returns tau (nu); the forces are then in lambda_c, lambda_a, ...")
+      .def(
+          "step_reference",
+          [](Controller& c, const CRef& q, const CRef& v, const ObjectReference& r) {
+            return Vec(c.step(q, v, r));
+          },
+          "q"_a, "v"_a, "reference"_a, "step() with an ObjectReference.")
+      .def_prop_ro("tau", [](const Controller& c) { return Vec(c.tau()); }, "(nu) eq. (10)")
+      .def_prop_ro("a_des", [](const Controller& c) { return Vec(c.aDes()); }, "(nv) eq. (21)")
+      .def_prop_ro("lambda_c", [](const Controller& c) { return Vec(c.lambda()); },
+                   "(2k) [lambda_a; lambda_b]: forces of the object on the hands")
+      .def_prop_ro("lambda_a", [](const Controller& c) { return Vec(c.lambdaA()); }, "(k) eq. (12)")
+      .def_prop_ro("lambda_b", [](const Controller& c) { return Vec(c.lambdaB()); }, "(k) eq. (2)")
+      .def_prop_ro("lambda_m", [](const Controller& c) { return Vec(c.lambdaMotion()); },
+                   "(2k) motion-inducing part, eq. (16)")
+      .def_prop_ro("lambda_s", [](const Controller& c) { return Vec(c.lambdaSqueeze()); },
+                   "(2k) squeeze part, eq. (16)")
+      .def_prop_ro("weight", [](const Controller& c) { return Mat(c.weight()); },
+                   "(nu, nu) W used by eq. (10) in the last step")
+      .def_prop_ro("tau0", [](const Controller& c) { return Vec(c.tau0()); },
+                   "(nu) tau0 used by eq. (10) in the last step")
+      .def_prop_ro("pose_error", [](const Controller& c) { return Vec(c.workspace().task.error); },
+                   "(k) object pose error of eq. (21)")
+      .def_prop_ro("contact_force_from_arms",
+                   [](const Controller& c) {
+                     const Workspace& ws = c.workspace();
+                     HandJacobianQR f(c.system().nv(), c.system().k());
+                     computeHandJacobianQR(ws.robot.J, c.settings().rank_tolerance, f);
+                     Vec scratch(c.system().nv()), lambda(2 * c.system().k());
+                     computeContactForceFromArms(f, ws.robot.M, ws.robot.h, c.system().actuation(),
+                                                 c.aDes(), c.tau(), scratch, lambda);
+                     return lambda;
+                   },
+                   "(2k) eq. (14) at the last step: lambda from the arms' dynamics alone");
+
+  // --- model-free --------------------------------------------------------------------------------
+  nb::class_<ModelFreeController>(
+      m, "ModelFreeController",
+      "Object-model-free control by time-delayed estimation, eqs. (17)-(20).")
+      .def(
+          "__init__",
+          [](ModelFreeController* self, const SystemModel& rough_system, int delay_steps,
+             std::optional<Mat> W_tau, nb::handle kp, nb::handle kd, double rank_tolerance) {
+            ModelFreeSettings s;
+            s.delay_steps = delay_steps;
+            if (W_tau) s.controller.W_tau = *W_tau;
+            s.controller.gains.Kp = gainMatrix(kp, rough_system.k(), "kp");
+            s.controller.gains.Kd = gainMatrix(kd, rough_system.k(), "kd");
+            s.controller.rank_tolerance = rank_tolerance;
+            new (self) ModelFreeController(rough_system, s);
+          },
+          "rough_system"_a, nb::kw_only(), "delay_steps"_a = 1, "W_tau"_a = nb::none(),
+          "kp"_a = 100.0, "kd"_a = 20.0, "rank_tolerance"_a = 1e-9,
+          "rough_system carries the rough object (rough_object_midway). The delay L is "
+          "delay_steps control periods.")
+      .def(
+          "step",
+          [](ModelFreeController& c, const CRef& q, const CRef& v, nb::handle pose,
+             const CRef& v_des, const CRef& vdot_des, const CRef& a_measured) {
+            return Vec(c.step(q, v, anyReference(c.base().system(), pose, v_des, vdot_des),
+                              a_measured));
+          },
+          "q"_a, "v"_a, "pose_des"_a, "v_des"_a, "vdot_des"_a, "a_measured"_a,
+          "Eq. (20). a_measured: joint acceleration measured over the previous control period, "
+          "e.g. (v(t) - v(t-1)) / dt from encoders (ignored at the first step). Returns tau.")
+      .def("reset", &ModelFreeController::reset, "Forget the delayed estimates.")
+      .def_prop_ro("tau", [](const ModelFreeController& c) { return Vec(c.tau()); })
+      .def_prop_ro("a_des", [](const ModelFreeController& c) { return Vec(c.aDes()); })
+      .def_prop_ro("lambda_predicted",
+                   [](const ModelFreeController& c) { return Vec(c.lambdaPredicted()); },
+                   "(2k) predicted [lambda_a; lambda_b], eq. (14)")
+      .def_prop_ro("estimate", [](const ModelFreeController& c) { return Vec(c.estimate()); },
+                   "(nu) H(t - L) used in the last step, eq. (19)")
+      .def_prop_ro("estimate_ready", &ModelFreeController::estimateReady)
+      .def_prop_ro("delay_steps", &ModelFreeController::delaySteps)
+      .def("terms", [](const ModelFreeController& c) { return termsDict(c.base().workspace()); },
+           "Section II terms with the rough object (see Controller.terms).");
+  m.def("rough_object_midway", &roughObjectMidway, "system"_a, "q"_a, "mass"_a,
+        "inertia_diagonal"_a, "rotation"_a = Eigen::Matrix3d::Identity(),
+        "Rough object for the model-free controller: CoM midway between the grasp points at q.");
+
+  // --- reference implementations (tests, inspection) --------------------------------------------
+  m.def("projector_pseudo_inverse", &projectorPseudoInverse, "J_g"_a,
+        "P_J = I - J_g^+ J_g (footnote of section III-A).");
+  m.def("projector_dynamically_consistent", &projectorDynamicallyConsistent, "J_g"_a, "M_hat"_a,
+        "P_M = I - J_g^T (J_g M_hat^-1 J_g^T)^-1 J_g M_hat^-1 (footnote of section III-A).");
+  m.def("weighted_pseudo_inverse", &weightedPseudoInverse, "A"_a, "W"_a,
+        "A^# = W^-1/2 (A W^-1/2)^+ (eq. 10), symmetric square root, any rank.");
+  m.def("torque_with_projector", &torqueWithProjector, "P"_a, "S"_a, "M_hat"_a, "h_hat"_a, "a"_a,
+        "W"_a, "tau0"_a, "Eq. (10) for any projector P through the reference weighted inverse.");
+  m.def("log3", &log3, "R"_a, "Rotation vector of a rotation matrix (angle in [0, pi]).");
+}

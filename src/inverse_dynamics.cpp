@@ -1,0 +1,68 @@
+#include "bimanual/inverse_dynamics.hpp"
+
+#include "bimanual/errors.hpp"
+
+#include <limits>
+#include <sstream>
+
+namespace bimanual {
+
+InverseDynamics::InverseDynamics(int nv, int k, int nu) : W_llt(nu), gram_llt(nv - k) {
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  A.setConstant(nv - k, nu, nan);
+  d.setConstant(nv - k, nan);
+  Winv_At.setConstant(nu, nv - k, nan);
+  gram.setConstant(nv - k, nv - k, nan);
+  Winv_tau0.setConstant(nu, nan);
+  tau.setConstant(nu, nan);
+  rhs.setConstant(nv, nan);
+  r.setConstant(nv - k, nan);
+}
+
+void factorizeWeightedInverse(const Eigen::Ref<const Eigen::MatrixXd>& P,
+                              const Eigen::Ref<const Eigen::MatrixXd>& S, double rank_tolerance,
+                              InverseDynamics& id) {
+  id.A.noalias() = P * S.transpose();
+  id.Winv_At = id.A.transpose();
+  id.W_llt.solveInPlace(id.Winv_At);
+  id.gram.noalias() = id.A * id.Winv_At;
+  id.gram_llt.compute(id.gram);
+  const auto L = id.gram_llt.matrixLLT().diagonal();
+  const double lmax = id.gram.diagonal().maxCoeff();
+  const double lmin = id.gram_llt.info() == Eigen::Success ? L.cwiseAbs2().minCoeff() : 0.0;
+  if (!(lmin > rank_tolerance * rank_tolerance * std::max(lmax, 1e-300))) {
+    std::ostringstream msg;
+    msg << "S: P S^T must have full row rank nv - k = " << id.A.rows()
+        << " so that the actuation can produce every constraint-consistent motion; got "
+           "smallest pivot of (P S^T) W^-1 (P S^T)^T = "
+        << detail::fmt(lmin) << " (largest " << detail::fmt(lmax) << ")";
+    throw SingularConfiguration(msg.str());
+  }
+}
+
+void applyWeightedInverse(InverseDynamics& id, const Eigen::Ref<const Eigen::VectorXd>& y,
+                          Eigen::Ref<Eigen::VectorXd> out) {
+  id.r = y;
+  id.gram_llt.solveInPlace(id.r);
+  out.noalias() = id.Winv_At * id.r;
+}
+
+void computeTorque(const Eigen::Ref<const Eigen::MatrixXd>& P,
+                   const Eigen::Ref<const Eigen::MatrixXd>& M_hat,
+                   const Eigen::Ref<const Eigen::VectorXd>& h_hat,
+                   const Eigen::Ref<const Eigen::VectorXd>& a_des,
+                   const Eigen::Ref<const Eigen::VectorXd>& tau0, InverseDynamics& id) {
+  id.rhs = h_hat;
+  id.rhs.noalias() += M_hat * a_des;
+  id.d.noalias() = P * id.rhs;
+  id.Winv_tau0 = tau0;
+  id.W_llt.solveInPlace(id.Winv_tau0);
+  // tau = W^-1 tau0 + A^# (d - A W^-1 tau0)
+  id.r = id.d;
+  id.r.noalias() -= id.A * id.Winv_tau0;
+  id.gram_llt.solveInPlace(id.r);
+  id.tau = id.Winv_tau0;
+  id.tau.noalias() += id.Winv_At * id.r;
+}
+
+}  // namespace bimanual

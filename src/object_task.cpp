@@ -1,0 +1,102 @@
+#include "bimanual/object_task.hpp"
+
+#include "bimanual/errors.hpp"
+
+#include <cmath>
+#include <limits>
+#include <sstream>
+
+namespace bimanual {
+
+ObjectReference ObjectReference::planar(const Eigen::Vector3d& z, const Eigen::Vector3d& v,
+                                        const Eigen::Vector3d& vdot) {
+  ObjectReference r;
+  r.position << z.x(), z.y(), 0.0;
+  r.rotation = planarPose(0, 0, z.z()).topLeftCorner<3, 3>();
+  r.velocity = v;
+  r.acceleration = vdot;
+  return r;
+}
+
+ObjectReference ObjectReference::spatial(const Eigen::Matrix4d& pose,
+                                         const Eigen::Matrix<double, 6, 1>& v,
+                                         const Eigen::Matrix<double, 6, 1>& vdot) {
+  ObjectReference r;
+  r.position = pose.topRightCorner<3, 1>();
+  r.rotation = pose.topLeftCorner<3, 3>();
+  r.velocity = v;
+  r.acceleration = vdot;
+  return r;
+}
+
+ObjectTask::ObjectTask(int nv, int k) : KKt_llt(2 * k) {
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  error.setConstant(k, nan);
+  a_o.setConstant(k, nan);
+  K.setConstant(2 * k, nv, nan);
+  rhs.setConstant(2 * k, nan);
+  KKt.setConstant(2 * k, 2 * k, nan);
+  y.setConstant(2 * k, nan);
+  dv.setConstant(k, nan);
+  a_posture.setZero(nv);
+  a_des.setConstant(nv, nan);
+}
+
+void objectPoseError(TaskSpace space, const ObjectReference& ref, const GraspMap& g,
+                     Eigen::Ref<Eigen::VectorXd> e) {
+  if (space == TaskSpace::Planar) {
+    const double theta_des = std::atan2(ref.rotation(1, 0), ref.rotation(0, 0));
+    e[0] = ref.position.x() - g.p_o.x();
+    e[1] = ref.position.y() - g.p_o.y();
+    e[2] = std::remainder(theta_des - g.z_o[2], 2.0 * M_PI);
+  } else {
+    e.head<3>() = ref.position - g.p_o;
+    e.tail<3>() = log3(ref.rotation * g.R_o.transpose());
+  }
+}
+
+void computeObjectTask(const SystemModel& system, const GraspMap& g, const GraspJacobian& gj,
+                       const ObjectReference& ref, const ObjectTaskGains& gains,
+                       const Eigen::Ref<const Eigen::VectorXd>& q,
+                       const Eigen::Ref<const Eigen::VectorXd>& v, double rank_tolerance,
+                       ObjectTask& task) {
+  const int k = system.k();
+  objectPoseError(system.taskSpace(), ref, g, task.error);
+  task.a_o = ref.acceleration;
+  task.dv = ref.velocity - g.v_o;
+  task.a_o.noalias() += gains.Kd * task.dv;
+  task.a_o.noalias() += gains.Kp * task.error;
+
+  task.K.topRows(k) = gj.J_g;
+  task.K.bottomRows(k) = gj.J_ob;
+  task.rhs.head(k) = -gj.Jdot_g_v;
+  task.rhs.tail(k) = task.a_o - gj.Jdot_ob_v;
+
+  // Null-space posture task: a_des = K^+ (rhs - K a_post) + a_post.
+  const bool posture = gains.posture_kp != 0.0 || gains.posture_kd != 0.0;
+  if (posture) {
+    task.a_posture = -gains.posture_kd * v;
+    if (gains.posture_kp != 0.0) task.a_posture += gains.posture_kp * (gains.q_posture - q);
+    task.rhs.noalias() -= task.K * task.a_posture;
+  }
+
+  task.KKt.noalias() = task.K * task.K.transpose();
+  task.KKt_llt.compute(task.KKt);
+  const double dmin = task.KKt_llt.info() == Eigen::Success
+                          ? task.KKt_llt.matrixLLT().diagonal().cwiseAbs2().minCoeff()
+                          : 0.0;
+  const double dmax = task.KKt.diagonal().maxCoeff();
+  if (!(dmin > rank_tolerance * rank_tolerance * std::max(1.0, dmax))) {
+    std::ostringstream msg;
+    msg << "object task: [J_g; J_ob] must have rank 2k = " << 2 * k
+        << " for eq. (21); got smallest pivot " << detail::fmt(dmin)
+        << " of [J_g; J_ob][J_g; J_ob]^T: the arms are at a singular configuration";
+    throw SingularConfiguration(msg.str());
+  }
+  task.y = task.rhs;
+  task.KKt_llt.solveInPlace(task.y);
+  task.a_des.noalias() = task.K.transpose() * task.y;
+  if (posture) task.a_des += task.a_posture;
+}
+
+}  // namespace bimanual

@@ -1,0 +1,126 @@
+#include "bimanual/system_model.hpp"
+
+#include "bimanual/errors.hpp"
+
+#include <pinocchio/algorithm/frames.hpp>
+#include <pinocchio/algorithm/joint-configuration.hpp>
+#include <pinocchio/algorithm/kinematics.hpp>
+#include <pinocchio/multibody.hpp>
+
+#include <sstream>
+
+namespace bimanual {
+
+namespace {
+pinocchio::FrameIndex findFrame(const pinocchio::Model& model, const std::string& name,
+                                const char* argument) {
+  if (!model.existFrame(name)) {
+    std::ostringstream msg;
+    msg << argument << ": unknown frame '" << name << "'; the model's frames are:";
+    for (const auto& f : model.frames) msg << " " << f.name;
+    throw UnknownFrame(msg.str());
+  }
+  return model.getFrameId(name);
+}
+}  // namespace
+
+SystemModel::SystemModel(const pinocchio::Model& robot, const std::string& frame_a,
+                         const std::string& frame_b, TaskSpace space, const ObjectModel& object)
+    : robot_(std::make_unique<pinocchio::Model>(robot)),
+      frame_a_(frame_a),
+      frame_b_(frame_b),
+      space_(space),
+      object_(object) {
+  fid_a_ = findFrame(*robot_, frame_a, "frame_a");
+  fid_b_ = findFrame(*robot_, frame_b, "frame_b");
+  if (fid_a_ == fid_b_)
+    throw InvalidArgument("frame_b: expected a frame other than frame_a, got '" + frame_b + "' twice");
+  if (robot_->nv < k())
+    throw InvalidArgument("robot: expected at least k = " + std::to_string(k()) +
+                          " degrees of freedom, got nv = " + std::to_string(robot_->nv));
+  object_.validate();
+  damping_ = Eigen::VectorXd::Zero(robot_->nv);
+  S_ = Eigen::MatrixXd::Identity(robot_->nv, robot_->nv);
+  q_reference_ = pinocchio::neutral(*robot_);
+}
+
+SystemModel::SystemModel(const SystemModel& other)
+    : robot_(std::make_unique<pinocchio::Model>(*other.robot_)),
+      frame_a_(other.frame_a_),
+      frame_b_(other.frame_b_),
+      fid_a_(other.fid_a_),
+      fid_b_(other.fid_b_),
+      space_(other.space_),
+      object_(other.object_),
+      damping_(other.damping_),
+      S_(other.S_),
+      q_reference_(other.q_reference_) {}
+
+SystemModel& SystemModel::operator=(const SystemModel& other) {
+  if (this != &other) *this = SystemModel(other);
+  return *this;
+}
+SystemModel::SystemModel(SystemModel&&) noexcept = default;
+SystemModel& SystemModel::operator=(SystemModel&&) noexcept = default;
+SystemModel::~SystemModel() = default;
+
+int SystemModel::nq() const { return robot_->nq; }
+int SystemModel::nv() const { return robot_->nv; }
+
+std::vector<std::string> SystemModel::frameNames() const {
+  std::vector<std::string> names;
+  for (const auto& f : robot_->frames) names.push_back(f.name);
+  return names;
+}
+
+std::vector<std::string> SystemModel::jointNames() const {
+  return {robot_->names.begin() + 1, robot_->names.end()};  // without "universe"
+}
+
+void SystemModel::setObject(const ObjectModel& object) {
+  object.validate();
+  object_ = object;
+}
+
+void SystemModel::setDamping(const Eigen::VectorXd& d) {
+  detail::checkVector(d, nv(), "damping", "model.nv");
+  if ((d.array() < 0).any())
+    throw InvalidArgument("damping: expected non-negative entries, got min " +
+                          detail::fmt(d.minCoeff()));
+  damping_ = d;
+}
+
+void SystemModel::setActuation(const Eigen::MatrixXd& S) {
+  if (S.cols() != nv() || S.rows() < 1) {
+    std::ostringstream msg;
+    msg << "S: expected an actuation matrix with nv = " << nv() << " columns, got " << S.rows()
+        << "x" << S.cols();
+    throw InvalidArgument(msg.str());
+  }
+  detail::checkMatrix(S, S.rows(), nv(), "S");
+  S_ = S;
+}
+
+Eigen::Vector3d SystemModel::gravity() const { return robot_->gravity.linear(); }
+
+void SystemModel::setGravity(const Eigen::Vector3d& g) {
+  detail::checkVector(g, 3, "gravity", "3-D linear acceleration");
+  robot_->gravity.linear(g);
+}
+
+Eigen::VectorXd SystemModel::neutralConfiguration() const { return pinocchio::neutral(*robot_); }
+
+void SystemModel::setReferenceConfiguration(const Eigen::VectorXd& q) {
+  detail::checkVector(q, nq(), "q_reference", "model.nq");
+  q_reference_ = q;
+}
+
+std::pair<Eigen::Matrix4d, Eigen::Matrix4d> SystemModel::handPoses(const Eigen::VectorXd& q) const {
+  detail::checkVector(q, nq(), "q", "model.nq");
+  pinocchio::Data data(*robot_);
+  pinocchio::forwardKinematics(*robot_, data, Eigen::Ref<const Eigen::VectorXd>(q));
+  return {pinocchio::updateFramePlacement(*robot_, data, fid_a_).toHomogeneousMatrix(),
+          pinocchio::updateFramePlacement(*robot_, data, fid_b_).toHomogeneousMatrix()};
+}
+
+}  // namespace bimanual

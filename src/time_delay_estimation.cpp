@@ -1,0 +1,115 @@
+#include "bimanual/time_delay_estimation.hpp"
+
+#include "bimanual/errors.hpp"
+
+#include <limits>
+
+namespace bimanual {
+
+ObjectModel roughObjectMidway(const SystemModel& system, const Eigen::VectorXd& q, double mass,
+                              const Eigen::Vector3d& inertia_diagonal,
+                              const Eigen::Matrix3d& rotation) {
+  const auto [T_a, T_b] = system.handPoses(q);
+  Eigen::Matrix4d T_o = Eigen::Matrix4d::Identity();
+  T_o.topLeftCorner<3, 3>() = rotation;
+  T_o.topRightCorner<3, 1>() = 0.5 * (T_a.topRightCorner<3, 1>() + T_b.topRightCorner<3, 1>());
+  return ObjectModel::fromPoses(mass, inertia_diagonal.asDiagonal(), T_o, T_a, T_b);
+}
+
+namespace {
+ControllerSettings torqueCost(ControllerSettings s) {
+  s.cost = CostKind::Torque;
+  s.b_tau.resize(0);
+  return s;
+}
+}  // namespace
+
+ModelFreeController::ModelFreeController(const SystemModel& rough_system,
+                                         const ModelFreeSettings& settings)
+    : base_(rough_system, torqueCost(settings.controller)),
+      delay_(settings.delay_steps),
+      id_(rough_system.nv(), rough_system.k(), rough_system.nu()),
+      hand_qr_(rough_system.nv(), rough_system.k()) {
+  if (delay_ < 1)
+    throw InvalidArgument("delay_steps: expected an integer >= 1 (L in control periods), got " +
+                          std::to_string(delay_));
+  const int nv = rough_system.nv(), k = rough_system.k(), nu = rough_system.nu();
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  id_.W_llt.compute(base_.settings().W_tau);
+  PM_.setConstant(nv - k, nv, nan);
+  Ph_.setConstant(nv - k, nan);
+  K_prev_.setConstant(nu, nv, nan);
+  c_prev_.setConstant(nu, nan);
+  ring_.assign(delay_, Eigen::VectorXd::Zero(nu));
+  H_used_.setZero(nu);
+  tau_.setConstant(nu, nan);
+  tau_nom_.setConstant(nu, nan);
+  Ah_.setConstant(nu, nan);
+  lambda_hat_.setConstant(2 * k, nan);
+  scratch_nv_.setConstant(nv, nan);
+  zero_nu_.setZero(nu);
+  Mbar_hat_.setConstant(nv, nv, nan);
+  MoJob_.setConstant(k, nv, nan);
+}
+
+void ModelFreeController::reset() {
+  have_prev_ = false;
+  ring_head_ = ring_count_ = 0;
+  ready_ = false;
+  H_used_.setZero();
+}
+
+const Eigen::VectorXd& ModelFreeController::step(const Eigen::Ref<const Eigen::VectorXd>& q,
+                                                 const Eigen::Ref<const Eigen::VectorXd>& v,
+                                                 const ObjectReference& reference,
+                                                 const Eigen::Ref<const Eigen::VectorXd>& a_measured) {
+  const SystemModel& s = base_.system();
+  detail::checkVector(a_measured, s.nv(), "a_measured", "model.nv");
+
+  // Eq. (19): the estimate of the previous step, now that its acceleration is measured.
+  if (have_prev_) {
+    Eigen::VectorXd& H = ring_[ring_head_];
+    H = c_prev_;
+    H.noalias() -= K_prev_ * a_measured;
+    ring_head_ = (ring_head_ + 1) % delay_;
+    ring_count_ = std::min(ring_count_ + 1, delay_);
+  }
+  ready_ = ring_count_ == delay_;
+  // With a full ring, the slot at ring_head_ holds the oldest estimate, H(t - L).
+  if (ready_) H_used_ = ring_[ring_head_];
+  else H_used_.setZero();
+
+  base_.computeTerms(q, v);
+  base_.computeDesiredAcceleration(reference);
+  const Workspace& ws = base_.workspace();
+  const Eigen::MatrixXd& P = ws.projector.P;
+  const Eigen::MatrixXd& S = s.actuation();
+  const Eigen::VectorXd& a_des = ws.task.a_des;
+
+  // M + J_b^T M_bar_1 J_b = M + J_ob^T M_bar_o J_ob with the rough object (the workspace's M_hat).
+  factorizeWeightedInverse(P, S, base_.settings().rank_tolerance, id_);
+  PM_.noalias() = P * ws.dynamics.M_hat;
+  Ph_.noalias() = P * ws.robot.h;
+  // tau_nom(a_des) = A^# (P M_bar_hat a_des + P h), eq. (17) without the unknown terms.
+  id_.d = Ph_;
+  id_.d.noalias() += PM_ * a_des;
+  applyWeightedInverse(id_, id_.d, tau_nom_);
+  tau_ = tau_nom_ + H_used_;  // eq. (20)
+
+  // Keep what eq. (19) needs at the next step: A^# P M_bar_hat and tau - A^# P h.
+  id_.gram_llt.solveInPlace(PM_);
+  K_prev_.noalias() = id_.Winv_At * PM_;
+  applyWeightedInverse(id_, Ph_, Ah_);
+  c_prev_ = tau_ - Ah_;
+  have_prev_ = true;
+
+  // Eq. (14): the force prediction from the arms' own dynamics.
+  computeHandJacobianQR(ws.robot.J, base_.settings().rank_tolerance, hand_qr_);
+  computeContactForceFromArms(hand_qr_, ws.robot.M, ws.robot.h, S, a_des, tau_, scratch_nv_,
+                              lambda_hat_);
+  if (!tau_.allFinite())
+    throw SingularConfiguration("tau: the model-free step gave non-finite values");
+  return tau_;
+}
+
+}  // namespace bimanual
