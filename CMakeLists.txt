@@ -53,6 +53,8 @@ else()
   add_library(bimanual ${BIMANUAL_SOURCES})
 endif()
 add_library(bimanual::bimanual ALIAS bimanual)
+# The installed library finds libpinocchio*.so where it was linked from (e.g. the pin wheel).
+set_target_properties(bimanual PROPERTIES INSTALL_RPATH_USE_LINK_PATH ON)
 target_include_directories(bimanual PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:include>)

@@ -77,7 +77,7 @@ def baxter_box_system(
 ) -> SystemModel:
     """Baxter's two arms (n = 14, spatial, k = 6) holding a solid box.
 
-    Arm a is the right arm (grasp frame ``right_hand``), arm b the left (``left_hand``). The box's
+    Arm a is the right arm (grasp frame ``right_gripper``), arm b the left (``left_gripper``). The box's
     CoM sits midway between the hands at configuration ``q`` (default BAXTER_Q_HOLD) with the
     world's orientation; the grasp placements follow from that pose, so the chain closes at q,
     which becomes the reference configuration.
@@ -85,7 +85,7 @@ def baxter_box_system(
     urdf = example_robot_data_dir() / "baxter_description" / "urdf" / "baxter.urdf"
     placeholder = ObjectModel()
     system = SystemModel.from_urdf_file(
-        str(urdf), "right_hand", "left_hand", TaskSpace.SPATIAL, placeholder,
+        str(urdf), "right_gripper", "left_gripper", TaskSpace.SPATIAL, placeholder,
         list(BAXTER_LOCKED_JOINTS),
     )
     q = BAXTER_Q_HOLD.copy() if q is None else np.asarray(q, dtype=float)
