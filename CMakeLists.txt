@@ -20,6 +20,7 @@ endif()
 
 # --- Pinocchio, Eigen and friends from the PyPI wheels (cmeel prefixes) or the system -------------
 include(cmake/FindCmeelPrefixes.cmake)
+set(Boost_NO_WARN_NEW_VERSIONS ON)  # Boost 1.90 of the wheels is newer than CMake's FindBoost
 find_package(Eigen3 REQUIRED)
 find_package(pinocchio 4.1 REQUIRED)
 

@@ -14,6 +14,13 @@ echo "== pytest"
 # Run outside the source tree so that the installed package is the one under test.
 (cd tests/python && "$PY" -m pytest -q -p no:cacheprovider)
 
+echo "== examples"
+for example in examples/*.py; do
+  echo "-- $example"
+  "$PY" "$example"
+done
+"$PY" -m bimanual.cli example >/dev/null
+
 echo "== C++ core: build and ctest"
 cmake -S . -B build/cpp -G Ninja -DCMAKE_BUILD_TYPE=Release -DPython_EXECUTABLE="$(command -v "$PY")" >/dev/null
 cmake --build build/cpp --parallel 2
