@@ -35,8 +35,8 @@ ControllerSettings completeSettings(const SystemModel& s, ControllerSettings c) 
   detail::checkWeight(c.W_tau, nu, "W_tau");
   detail::checkVector(c.b_tau, nu, "b_tau", "number of actuators");
   detail::checkWeight(c.W_lambda, 2 * k, "W_lambda");
-  detail::checkWeight(c.gains.Kp, k, "Kp");
-  detail::checkWeight(c.gains.Kd, k, "Kd");
+  detail::checkWeight(c.gains.Kp, k, "kp");
+  detail::checkWeight(c.gains.Kd, k, "kd");
   detail::checkVector(c.gains.q_posture, s.nq(), "q_posture", "model.nq");
   if (!(std::isfinite(c.gains.posture_kp) && c.gains.posture_kp >= 0))
     throw InvalidArgument("posture_kp: expected a finite number >= 0, got " +
@@ -90,18 +90,15 @@ void Controller::computeTerms(const Eigen::Ref<const Eigen::VectorXd>& q,
 void Controller::checkReference(const ObjectReference& r) const {
   const int k = system_->k();
   detail::checkVector(r.position, 3, "reference.position", "3-D position");
-  detail::checkMatrix(r.rotation, 3, 3, "reference.rotation");
-  const double orth = (r.rotation.transpose() * r.rotation - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
-  if (orth > 1e-9 || r.rotation.determinant() < 0)
-    throw InvalidArgument("reference.rotation: expected a rotation matrix, got max |R^T R - I| = " +
-                          detail::fmt(orth));
+  detail::checkRotation(r.rotation, "reference.rotation");
   detail::checkVector(r.velocity, k, "reference.velocity", "task dimension k");
   detail::checkVector(r.acceleration, k, "reference.acceleration", "task dimension k");
 }
 
 const Eigen::VectorXd& Controller::computeDesiredAcceleration(const ObjectReference& reference) {
   if (!terms_ready_)
-    throw std::logic_error("computeDesiredAcceleration: call computeTerms(q, v) first");
+    throw CallOrderError(
+        "desired acceleration: call computeTerms(q, v) (Python: compute_terms) first");
   checkReference(reference);
   computeObjectTask(*system_, ws_.grasp, ws_.grasp_jacobian, reference, settings_.gains, q_, v_,
                     settings_.rank_tolerance, ws_.task);
@@ -109,7 +106,8 @@ const Eigen::VectorXd& Controller::computeDesiredAcceleration(const ObjectRefere
 }
 
 const Eigen::VectorXd& Controller::computeTorque(const Eigen::Ref<const Eigen::VectorXd>& a_des) {
-  if (!terms_ready_) throw std::logic_error("computeTorque: call computeTerms(q, v) first");
+  if (!terms_ready_)
+    throw CallOrderError("torque: call computeTerms(q, v) (Python: compute_terms) first");
   const SystemModel& s = *system_;
   detail::checkVector(a_des, s.nv(), "a_des", "model.nv");
   a_des_ = a_des;

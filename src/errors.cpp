@@ -1,6 +1,7 @@
 #include "bimanual/errors.hpp"
 
 #include <Eigen/Eigenvalues>
+#include <Eigen/LU>
 
 #include <cmath>
 #include <cstdio>
@@ -67,6 +68,30 @@ void checkWeight(const Eigen::Ref<const Eigen::MatrixXd>& W, Eigen::Index n, con
     throw InvalidArgument(std::string(name) +
                           ": expected a positive definite matrix, got smallest eigenvalue " +
                           fmt(lmin));
+}
+
+void checkRotation(const Eigen::Ref<const Eigen::MatrixXd>& R, const char* name) {
+  checkMatrix(R, 3, 3, name);
+  const Eigen::Matrix3d R3 = R;
+  const double orth = (R3.transpose() * R3 - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
+  if (!(orth <= 1e-9))
+    throw InvalidArgument(std::string(name) + ": expected a rotation matrix, got max |R^T R - I| = " +
+                          fmt(orth));
+  if (R3.determinant() < 0)
+    throw InvalidArgument(std::string(name) +
+                          ": expected a rotation matrix with det R = +1, got det R = " +
+                          fmt(R3.determinant()));
+}
+
+void checkRigidTransform(const Eigen::Ref<const Eigen::MatrixXd>& T, const char* name) {
+  checkMatrix(T, 4, 4, name);
+  const Eigen::Matrix4d T4 = T;
+  if (!T4.row(3).isApprox(Eigen::RowVector4d(0, 0, 0, 1), 1e-12))
+    throw InvalidArgument(std::string(name) +
+                          ": expected a rigid 4x4 transform with last row 0 0 0 1, got last row " +
+                          fmt(T4(3, 0)) + " " + fmt(T4(3, 1)) + " " + fmt(T4(3, 2)) + " " +
+                          fmt(T4(3, 3)));
+  checkRotation(T4.topLeftCorner<3, 3>(), name);
 }
 
 void checkPositive(double x, const char* name) {

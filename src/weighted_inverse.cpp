@@ -10,9 +10,12 @@ Eigen::MatrixXd weightedPseudoInverse(const Eigen::Ref<const Eigen::MatrixXd>& A
   const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(W);
   const Eigen::MatrixXd W_inv_sqrt = es.operatorInverseSqrt();
   const Eigen::MatrixXd AW = A * W_inv_sqrt;
-  Eigen::CompleteOrthogonalDecomposition<Eigen::MatrixXd> cod(AW);
-  // Rank decisions relative to the largest singular value (Eigen's default is relative too).
+  // Rank decisions relative to the largest pivot. The threshold must be set before compute():
+  // the decomposition fixes its rank there (Eigen's default, ~1e-15, keeps roundoff pivots of a
+  // rank-deficient A such as P_J S^T and inverts them).
+  Eigen::CompleteOrthogonalDecomposition<Eigen::MatrixXd> cod(AW.rows(), AW.cols());
   cod.setThreshold(1e-10);
+  cod.compute(AW);
   return W_inv_sqrt * cod.pseudoInverse();
 }
 

@@ -38,6 +38,12 @@ class SingularConfiguration : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+/// A method called before the one it needs (e.g. computeTorque before computeTerms).
+class CallOrderError : public std::logic_error {
+ public:
+  using std::logic_error::logic_error;
+};
+
 namespace detail {
 
 /// Throws InvalidArgument unless `x` has `expected` entries and all of them are finite.
@@ -52,6 +58,13 @@ void checkMatrix(const Eigen::Ref<const Eigen::MatrixXd>& X, Eigen::Index rows, 
 /// Throws InvalidArgument unless `W` is n x n, finite, symmetric (to a relative 1e-10) and
 /// positive definite. `what` says what it weighs.
 void checkWeight(const Eigen::Ref<const Eigen::MatrixXd>& W, Eigen::Index n, const char* name);
+
+/// Throws InvalidArgument unless `R` is a finite 3x3 rotation matrix (R^T R = I to 1e-9, det +1).
+void checkRotation(const Eigen::Ref<const Eigen::MatrixXd>& R, const char* name);
+
+/// Throws InvalidArgument unless `T` is a finite 4x4 rigid transform (rotation block, last row
+/// 0 0 0 1).
+void checkRigidTransform(const Eigen::Ref<const Eigen::MatrixXd>& T, const char* name);
 
 /// Throws InvalidArgument unless `x` is finite and positive.
 void checkPositive(double x, const char* name);

@@ -6,6 +6,7 @@ Manipulation Using Orthogonal Decomposition: An Analytic Approach" (see docs/ref
 
 from bimanual._core import (
     BimanualError,
+    CallOrderError,
     Controller,
     CostKind,
     InvalidArgumentError,
@@ -37,6 +38,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "BimanualError",
+    "CallOrderError",
     "Controller",
     "CostKind",
     "InvalidArgumentError",

@@ -64,10 +64,25 @@ BAXTER_LOCKED_JOINTS = (
     "r_gripper_r_finger_joint",
 )
 
-#: A comfortable two-handed holding posture of Baxter's arms (right arm s0..w2, then left).
-BAXTER_Q_HOLD = np.array(
-    [0.55, -0.55, 0.35, 1.25, -0.25, 0.85, 0.15, -0.55, -0.55, -0.35, 1.25, 0.25, 0.85, -0.15]
-)
+#: A two-handed holding posture of Baxter's arms in front of the robot, by joint name [rad].
+BAXTER_HOLD_POSTURE = {
+    "right_s0": 0.55, "right_s1": -0.55, "right_e0": 0.35, "right_e1": 1.25,
+    "right_w0": -0.25, "right_w1": 0.85, "right_w2": 0.15,
+    "left_s0": -0.55, "left_s1": -0.55, "left_e0": -0.35, "left_e1": 1.25,
+    "left_w0": 0.25, "left_w1": 0.85, "left_w2": -0.15,
+}
+
+
+def configuration_from_names(system: SystemModel, values: dict[str, float]) -> np.ndarray:
+    """The configuration q (nq) of a system of 1-DoF joints from joint names to angles."""
+    names = system.joint_names
+    missing = sorted(set(names) - set(values))
+    unknown = sorted(set(values) - set(names))
+    if missing or unknown or system.nq != len(names):
+        raise InvalidArgumentError(
+            f"values: expected one angle for each joint {names}, missing {missing}, unknown {unknown}"
+        )
+    return np.array([values[n] for n in names], dtype=float)
 
 
 def baxter_box_system(
@@ -78,7 +93,7 @@ def baxter_box_system(
     """Baxter's two arms (n = 14, spatial, k = 6) holding a solid box.
 
     Arm a is the right arm (grasp frame ``right_gripper``), arm b the left (``left_gripper``). The box's
-    CoM sits midway between the hands at configuration ``q`` (default BAXTER_Q_HOLD) with the
+    CoM sits midway between the hands at configuration ``q`` (default BAXTER_HOLD_POSTURE) with the
     world's orientation; the grasp placements follow from that pose, so the chain closes at q,
     which becomes the reference configuration.
     """
@@ -88,7 +103,9 @@ def baxter_box_system(
         str(urdf), "right_gripper", "left_gripper", TaskSpace.SPATIAL, placeholder,
         list(BAXTER_LOCKED_JOINTS),
     )
-    q = BAXTER_Q_HOLD.copy() if q is None else np.asarray(q, dtype=float)
+    if q is None:
+        q = configuration_from_names(system, BAXTER_HOLD_POSTURE)
+    q = np.asarray(q, dtype=float)
     T_a, T_b = system.hand_poses(q)
     T_o = np.eye(4)
     T_o[:3, 3] = 0.5 * (T_a[:3, 3] + T_b[:3, 3])

@@ -29,6 +29,7 @@ PyObject* g_invalid = nullptr;
 PyObject* g_unknown_frame = nullptr;
 PyObject* g_model_file = nullptr;
 PyObject* g_singular = nullptr;
+PyObject* g_call_order = nullptr;
 
 PyObject* newException(nb::module_& m, const char* name, PyObject* bases, const char* doc) {
   const std::string qualified = std::string("bimanual.") + name;
@@ -51,32 +52,48 @@ Mat gainMatrix(nb::handle value, int k, const char* name) {
 }
 
 ObjectReference planarReference(const CRef& z, const CRef& v, const CRef& vdot) {
-  detail::checkVector(z, 3, "z_des", "planar (x, y, theta)");
+  detail::checkVector(z, 3, "pose_des", "planar z = (x, y, theta)");
   detail::checkVector(v, 3, "v_des", "planar task dimension k = 3");
   detail::checkVector(vdot, 3, "vdot_des", "planar task dimension k = 3");
   return ObjectReference::planar(z, v, vdot);
 }
 
-ObjectReference spatialReference(const Eigen::Matrix4d& pose, const CRef& v, const CRef& vdot) {
+ObjectReference spatialReference(const CMRef& pose, const CRef& v, const CRef& vdot) {
+  detail::checkRigidTransform(pose, "pose_des");
   detail::checkVector(v, 6, "v_des", "spatial task dimension k = 6");
   detail::checkVector(vdot, 6, "vdot_des", "spatial task dimension k = 6");
-  detail::checkMatrix(pose, 4, 4, "pose_des");
   return ObjectReference::spatial(pose, v, vdot);
 }
 
-/// Either a planar z (3,) or a spatial pose (4, 4).
+/// pose_des as a float64 numpy array: a planar z (3,) or a spatial 4x4 pose.
 ObjectReference anyReference(const SystemModel& s, nb::handle pose, const CRef& v,
                              const CRef& vdot) {
-  if (s.taskSpace() == TaskSpace::Planar) return planarReference(nb::cast<Vec>(pose), v, vdot);
-  Mat T;
+  const bool planar = s.taskSpace() == TaskSpace::Planar;
+  const char* expected = planar ? "a planar z = (x, y, theta) of shape (3,)"
+                                : "a 4x4 homogeneous pose of shape (4, 4)";
+  nb::object array;
   try {
-    T = nb::cast<Mat>(pose);
-  } catch (const nb::cast_error&) {
-    throw InvalidArgument("pose_des: expected a 4x4 homogeneous matrix in spatial mode");
+    array = nb::module_::import_("numpy").attr("asarray")(pose, "dtype"_a = "float64");
+  } catch (const nb::python_error&) {
+    throw InvalidArgument(std::string("pose_des: expected ") + expected + ", got " +
+                          nb::repr(pose).c_str());
   }
-  detail::checkMatrix(T, 4, 4, "pose_des");
-  return spatialReference(T, v, vdot);
+  const std::string shape = nb::repr(array.attr("shape")).c_str();
+  const long ndim = nb::cast<long>(array.attr("ndim"));
+  if (ndim != (planar ? 1 : 2))
+    throw InvalidArgument(std::string("pose_des: expected ") + expected + ", got shape " + shape);
+  // Copy element by element (the array may be of any memory layout).
+  const auto n0 = nb::cast<long>(array.attr("shape")[0]);
+  const auto n1 = planar ? 1L : nb::cast<long>(array.attr("shape")[1]);
+  nb::object flat = array.attr("ravel")("F");
+  Mat values(n0, n1);
+  for (long i = 0; i < n0 * n1; ++i) values.data()[i] = nb::cast<double>(flat[nb::int_(i)]);
+  if (planar) return planarReference(values.col(0), v, vdot);
+  return spatialReference(values, v, vdot);
 }
+
+/// Checks the arguments of the reference implementations.
+void checkSquareSpd(const CMRef& W, Eigen::Index n, const char* name) { detail::checkWeight(W, n, name); }
 
 nb::dict termsDict(const Workspace& ws) {
   nb::dict d;
@@ -162,6 +179,8 @@ NB_MODULE(_core, m) {
   g_singular = newException(m, "SingularConfigurationError",
                             PyTuple_Pack(2, g_error, PyExc_RuntimeError),
                             "A configuration at which the method is undefined (rank loss).");
+  g_call_order = newException(m, "CallOrderError", PyTuple_Pack(2, g_error, PyExc_RuntimeError),
+                              "A method called before the one it needs (compute_terms first).");
   nb::register_exception_translator([](const std::exception_ptr& p, void*) {
     try {
       std::rethrow_exception(p);
@@ -173,6 +192,8 @@ NB_MODULE(_core, m) {
       PyErr_SetString(g_invalid, e.what());
     } catch (const SingularConfiguration& e) {
       PyErr_SetString(g_singular, e.what());
+    } catch (const CallOrderError& e) {
+      PyErr_SetString(g_call_order, e.what());
     }
   });
 
@@ -416,13 +437,51 @@ NB_MODULE(_core, m) {
         "Rough object for the model-free controller: CoM midway between the grasp points at q.");
 
   // --- reference implementations (tests, inspection) --------------------------------------------
-  m.def("projector_pseudo_inverse", &projectorPseudoInverse, "J_g"_a,
-        "P_J = I - J_g^+ J_g (footnote of section III-A).");
-  m.def("projector_dynamically_consistent", &projectorDynamicallyConsistent, "J_g"_a, "M_hat"_a,
-        "P_M = I - J_g^T (J_g M_hat^-1 J_g^T)^-1 J_g M_hat^-1 (footnote of section III-A).");
-  m.def("weighted_pseudo_inverse", &weightedPseudoInverse, "A"_a, "W"_a,
-        "A^# = W^-1/2 (A W^-1/2)^+ (eq. 10), symmetric square root, any rank.");
-  m.def("torque_with_projector", &torqueWithProjector, "P"_a, "S"_a, "M_hat"_a, "h_hat"_a, "a"_a,
-        "W"_a, "tau0"_a, "Eq. (10) for any projector P through the reference weighted inverse.");
-  m.def("log3", &log3, "R"_a, "Rotation vector of a rotation matrix (angle in [0, pi]).");
+  m.def(
+      "projector_pseudo_inverse",
+      [](const CMRef& J_g) {
+        detail::checkMatrix(J_g, J_g.rows(), J_g.cols(), "J_g");
+        return projectorPseudoInverse(J_g);
+      },
+      "J_g"_a, "P_J = I - J_g^+ J_g (footnote of section III-A).");
+  m.def(
+      "projector_dynamically_consistent",
+      [](const CMRef& J_g, const CMRef& M_hat) {
+        detail::checkMatrix(J_g, J_g.rows(), J_g.cols(), "J_g");
+        checkSquareSpd(M_hat, J_g.cols(), "M_hat");
+        return projectorDynamicallyConsistent(J_g, M_hat);
+      },
+      "J_g"_a, "M_hat"_a,
+      "P_M = I - J_g^T (J_g M_hat^-1 J_g^T)^-1 J_g M_hat^-1 (footnote of section III-A).");
+  m.def(
+      "weighted_pseudo_inverse",
+      [](const CMRef& A, const CMRef& W) {
+        detail::checkMatrix(A, A.rows(), A.cols(), "A");
+        checkSquareSpd(W, A.cols(), "W");
+        return weightedPseudoInverse(A, W);
+      },
+      "A"_a, "W"_a, "A^# = W^-1/2 (A W^-1/2)^+ (eq. 10), symmetric square root, any rank.");
+  m.def(
+      "torque_with_projector",
+      [](const CMRef& P, const CMRef& S, const CMRef& M_hat, const CRef& h_hat, const CRef& a,
+         const CMRef& W, const CRef& tau0) {
+        const Eigen::Index nv = S.cols(), nu = S.rows();
+        detail::checkMatrix(S, nu, nv, "S");
+        detail::checkMatrix(P, P.rows(), nv, "P");
+        detail::checkMatrix(M_hat, nv, nv, "M_hat");
+        detail::checkVector(h_hat, nv, "h_hat", "columns of S (nv)");
+        detail::checkVector(a, nv, "a", "columns of S (nv)");
+        checkSquareSpd(W, nu, "W");
+        detail::checkVector(tau0, nu, "tau0", "rows of S (nu)");
+        return torqueWithProjector(P, S, M_hat, h_hat, a, W, tau0);
+      },
+      "P"_a, "S"_a, "M_hat"_a, "h_hat"_a, "a"_a, "W"_a, "tau0"_a,
+      "Eq. (10) for any projector P through the reference weighted inverse.");
+  m.def(
+      "log3",
+      [](const CMRef& R) {
+        detail::checkRotation(R, "R");
+        return log3(R);
+      },
+      "R"_a, "Rotation vector of a rotation matrix (angle in [0, pi]).");
 }
