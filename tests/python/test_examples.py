@@ -1,0 +1,52 @@
+"""The command line's example runs headless and prints the torques of the paper's planar system
+at q0 for both costs, the same numbers as the Python API."""
+
+import re
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import bimanual
+
+NUMBER = r"[-+]?\d+(?:\.\d*)?(?:e[-+]?\d+)?"
+
+
+def run_cli(*args):
+    proc = subprocess.run([sys.executable, "-m", "bimanual.cli", *args], capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    return proc.stdout
+
+
+def printed_vectors(stdout, label):
+    """Every `label [...] = [numbers]` line, as arrays, in order."""
+    pattern = rf"^\s*{label}\s+\[[^\]]*\]\s*=\s*\[([^\]]*)\]"
+    return [np.array([float(x) for x in re.findall(NUMBER, m)])
+            for m in re.findall(pattern, stdout, flags=re.MULTILINE)]
+
+
+@pytest.mark.parametrize("variant", ["paper", "authors"])
+def test_cli_example_prints_tau(variant):
+    stdout = run_cli("example", "--variant", variant)
+    assert "tau" in stdout
+    taus = printed_vectors(stdout, "tau")
+    lambdas_a = printed_vectors(stdout, "lambda_a")
+    assert len(taus) == 2 and len(lambdas_a) == 2, stdout
+    system = bimanual.paper_planar_system(variant)
+    q0 = system.reference_configuration
+    for cost, tau, lambda_a in zip((bimanual.CostKind.TORQUE, bimanual.CostKind.CONTACT_FORCE),
+                                   taus, lambdas_a):
+        ctrl = bimanual.Controller(system, cost=cost)
+        ctrl.step(q0, np.zeros(6), np.array([0.0, 0.9, 0.0]), np.zeros(3), np.zeros(3))
+        np.testing.assert_allclose(tau, ctrl.tau, atol=1e-4, err_msg=f"printed tau ({cost.name})")
+        np.testing.assert_allclose(lambda_a, ctrl.lambda_a, atol=1e-4,
+                                   err_msg=f"printed lambda_a ({cost.name})")
+
+
+def test_cli_rejects_an_unknown_variant():
+    proc = subprocess.run([sys.executable, "-m", "bimanual.cli", "example", "--variant", "x"],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode != 0
+    assert "invalid choice" in proc.stderr and "paper" in proc.stderr
