@@ -1,1 +1,61 @@
-# placeholder
+# GoogleTest suite of the C++ core, run by ctest. One executable per concept; the allocation
+# counter replaces malloc/operator new and so lives in an executable of its own.
+
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# --- Baxter from example-robot-data (PyPI `example-robot-data`, a cmeel package) ----------------
+# -DBIMANUAL_BAXTER_URDF=<path> overrides the search; when nothing is found, the Baxter tests skip.
+set(BIMANUAL_BAXTER_URDF "" CACHE FILEPATH "Baxter URDF for the tests (empty: search Python's sys.path)")
+set(_bimanual_baxter_urdf "${BIMANUAL_BAXTER_URDF}")
+if(NOT _bimanual_baxter_urdf)
+  if(NOT Python_EXECUTABLE)
+    find_package(Python 3 COMPONENTS Interpreter)
+  endif()
+  if(Python_EXECUTABLE)
+    execute_process(
+      COMMAND "${Python_EXECUTABLE}" -c
+        "import os, sys; c = [os.path.join(p, 'cmeel.prefix', 'share', 'example-robot-data', 'robots', 'baxter_description', 'urdf', 'baxter.urdf') for p in sys.path]; print(next((f for f in c if os.path.isfile(f)), ''))"
+      OUTPUT_VARIABLE _bimanual_baxter_urdf OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+  endif()
+endif()
+if(_bimanual_baxter_urdf AND EXISTS "${_bimanual_baxter_urdf}")
+  message(STATUS "bimanual tests: Baxter URDF ${_bimanual_baxter_urdf}")
+elseif(_bimanual_baxter_urdf)
+  message(STATUS "bimanual tests: Baxter URDF ${_bimanual_baxter_urdf} does not exist; the Baxter tests will skip")
+else()
+  message(STATUS "bimanual tests: no Baxter URDF found (example-robot-data); the Baxter tests will skip")
+endif()
+
+# --- shared fixtures ------------------------------------------------------------------------------
+add_library(bimanual_test_helpers STATIC test_helpers.cpp)
+target_link_libraries(bimanual_test_helpers PUBLIC bimanual::bimanual GTest::gtest)
+target_include_directories(bimanual_test_helpers PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_definitions(bimanual_test_helpers PRIVATE
+  BIMANUAL_BAXTER_URDF="${_bimanual_baxter_urdf}")
+
+function(bimanual_add_test name)
+  add_executable(${name} ${name}.cpp)
+  target_link_libraries(${name} PRIVATE bimanual_test_helpers GTest::gtest_main)
+  target_compile_options(${name} PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra>)
+  gtest_discover_tests(${name} TEST_PREFIX "${name}." DISCOVERY_TIMEOUT 60
+                       PROPERTIES TIMEOUT 60)
+endfunction()
+
+bimanual_add_test(test_robot_terms)         # J_a, J_b, Jdot_i v vs finite differences
+bimanual_add_test(test_grasp_map)           # G_oa, G_ob, Gdot_oi, v_o: eqs. (2)-(5)
+bimanual_add_test(test_grasp_jacobian)      # J_g, J_ob, Jdot_g v, Jdot_ob v: eqs. (5)-(7)
+bimanual_add_test(test_combined_dynamics)   # M_o, h_o, M_hat, h_hat: eq. (8)
+bimanual_add_test(test_object_task)         # a_des from the object-pose PD: eq. (21)
+bimanual_add_test(test_projector)           # P_QR, eq. (11); tau independent of the projector
+bimanual_add_test(test_inverse_dynamics)    # residuals of eqs. (1), (2), (8), (6); KKT route
+bimanual_add_test(test_contact_force)       # eq. (12)+(2) vs eq. (14)
+bimanual_add_test(test_force_decomposition) # eq. (16): squeeze and motion parts
+bimanual_add_test(test_costs)               # eqs. (13)-(15): optimality of the analytic tau
+bimanual_add_test(test_time_delay_estimation)  # eqs. (17)-(20): model-free controller
+bimanual_add_test(test_errors)              # exceptions and their messages
+
+# Real-time: no heap allocation in a control step. Own executable: it replaces malloc & co.
+bimanual_add_test(test_allocations)
+# Keep GCC from treating malloc/free pairs in the test as removable builtins.
+target_compile_options(test_allocations PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-fno-builtin>)

@@ -1,0 +1,256 @@
+// Real-time: after construction and one warm-up step, Controller::step and
+// ModelFreeController::step allocate no heap memory, for both costs, on both systems.
+//
+// This executable replaces malloc, calloc, realloc, free (forwarding to glibc's __libc_*), the
+// aligned allocators and every operator new / delete, with a counter that is switched on around
+// the call under test. Shared libraries (Pinocchio) resolve malloc to these definitions too.
+#include "test_helpers.hpp"
+
+#include <atomic>
+#include <cerrno>
+#include <cstddef>
+#include <new>
+
+extern "C" {
+void* __libc_malloc(std::size_t size);
+void* __libc_calloc(std::size_t n, std::size_t size);
+void* __libc_realloc(void* p, std::size_t size);
+void __libc_free(void* p);
+void* __libc_memalign(std::size_t alignment, std::size_t size);
+}
+
+namespace {
+std::atomic<bool> g_counting{false};
+std::atomic<long> g_allocations{0};
+std::atomic<long> g_frees{0};
+
+inline void noteAllocation() {
+  if (g_counting.load(std::memory_order_relaxed))
+    g_allocations.fetch_add(1, std::memory_order_relaxed);
+}
+inline void noteFree(void* p) {
+  if (p && g_counting.load(std::memory_order_relaxed))
+    g_frees.fetch_add(1, std::memory_order_relaxed);
+}
+
+void* allocateOrThrow(std::size_t size) {
+  noteAllocation();
+  void* p = __libc_malloc(size ? size : 1);
+  if (!p) throw std::bad_alloc();
+  return p;
+}
+void* allocateAlignedOrThrow(std::size_t size, std::align_val_t alignment) {
+  noteAllocation();
+  void* p = __libc_memalign(static_cast<std::size_t>(alignment), size ? size : 1);
+  if (!p) throw std::bad_alloc();
+  return p;
+}
+}  // namespace
+
+extern "C" {
+void* malloc(std::size_t size) noexcept {
+  noteAllocation();
+  return __libc_malloc(size);
+}
+void* calloc(std::size_t n, std::size_t size) noexcept {
+  noteAllocation();
+  return __libc_calloc(n, size);
+}
+void* realloc(void* p, std::size_t size) noexcept {
+  noteAllocation();
+  return __libc_realloc(p, size);
+}
+void free(void* p) noexcept {
+  noteFree(p);
+  __libc_free(p);
+}
+void* aligned_alloc(std::size_t alignment, std::size_t size) noexcept {
+  noteAllocation();
+  return __libc_memalign(alignment, size);
+}
+void* memalign(std::size_t alignment, std::size_t size) noexcept {
+  noteAllocation();
+  return __libc_memalign(alignment, size);
+}
+int posix_memalign(void** out, std::size_t alignment, std::size_t size) noexcept {
+  noteAllocation();
+  void* p = __libc_memalign(alignment, size);
+  if (!p) return ENOMEM;
+  *out = p;
+  return 0;
+}
+}  // extern "C"
+
+void* operator new(std::size_t size) { return allocateOrThrow(size); }
+void* operator new[](std::size_t size) { return allocateOrThrow(size); }
+void* operator new(std::size_t size, const std::nothrow_t&) noexcept {
+  noteAllocation();
+  return __libc_malloc(size ? size : 1);
+}
+void* operator new[](std::size_t size, const std::nothrow_t&) noexcept {
+  noteAllocation();
+  return __libc_malloc(size ? size : 1);
+}
+void* operator new(std::size_t size, std::align_val_t al) { return allocateAlignedOrThrow(size, al); }
+void* operator new[](std::size_t size, std::align_val_t al) {
+  return allocateAlignedOrThrow(size, al);
+}
+void operator delete(void* p) noexcept { free(p); }
+void operator delete[](void* p) noexcept { free(p); }
+void operator delete(void* p, std::size_t) noexcept { free(p); }
+void operator delete[](void* p, std::size_t) noexcept { free(p); }
+void operator delete(void* p, std::align_val_t) noexcept { free(p); }
+void operator delete[](void* p, std::align_val_t) noexcept { free(p); }
+void operator delete(void* p, std::size_t, std::align_val_t) noexcept { free(p); }
+void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { free(p); }
+
+namespace bimanual::testing {
+namespace {
+
+/// Counts heap allocations and frees while alive.
+class AllocationCounter {
+ public:
+  AllocationCounter() {
+    g_allocations = 0;
+    g_frees = 0;
+    g_counting = true;
+  }
+  ~AllocationCounter() { g_counting = false; }
+  long stop() {
+    g_counting = false;
+    return g_allocations.load() + g_frees.load();
+  }
+};
+
+volatile double g_sink = 0;
+
+// The counter sees an allocation made on purpose: the check can fail.
+TEST(Allocations, CounterSeesEigenAllocation) {
+  long count = 0;
+  {
+    AllocationCounter counter;
+    Eigen::VectorXd x = Eigen::VectorXd::LinSpaced(100, 0.0, 1.0);
+    g_sink = x.sum();
+    x.resize(0);  // frees
+    count = counter.stop();
+  }
+  EXPECT_GE(count, 2) << "one allocation and one free";
+  {
+    AllocationCounter counter;
+    auto* p = new double[8];
+    p[3] = 1.0;
+    g_sink = p[3];
+    delete[] p;
+    count = counter.stop();
+  }
+  EXPECT_GE(count, 2) << "operator new[] and delete[]";
+  {
+    AllocationCounter counter;
+    g_sink = g_sink + 1.0;
+    count = counter.stop();
+  }
+  EXPECT_EQ(count, 0) << "no allocation, none counted";
+}
+
+// Allocations inside the library and inside Pinocchio's shared library are seen too:
+// SystemModel::handPoses builds a pinocchio::Data on purpose.
+TEST(Allocations, CounterSeesLibraryAndPinocchioAllocations) {
+  const Case c = planarPaperCase();
+  long count = 0;
+  {
+    AllocationCounter counter;
+    const auto poses = c.system.handPoses(c.q);
+    g_sink = poses.first(0, 3);
+    count = counter.stop();
+  }
+  EXPECT_GT(count, 0);
+}
+
+void checkController(const Case& c, CostKind cost) {
+  SCOPED_TRACE(c.name + (cost == CostKind::Torque ? ", torque cost" : ", contact-force cost"));
+  ControllerSettings settings;
+  settings.cost = cost;
+  Controller ctl(c.system, settings);
+  const Scenario s1 = makeScenario(c, 1);
+  const Scenario s2 = makeScenario(c, 2);
+  const Eigen::VectorXd q2 = c.q + 1e-3 * s2.v;  // another nearby state
+  ctl.step(s1.q, s1.v, s1.reference);            // warm-up
+  long count = 0;
+  {
+    AllocationCounter counter;
+    ctl.step(q2, s2.v, s2.reference);
+    ctl.step(s1.q, s1.v, s1.reference);
+    count = counter.stop();
+  }
+  EXPECT_EQ(count, 0) << "heap allocations + frees in Controller::step";
+  EXPECT_TRUE(ctl.tau().allFinite());
+}
+
+void checkModelFree(const Case& c, int delay) {
+  SCOPED_TRACE(c.name + ", model-free, delay " + std::to_string(delay));
+  SystemModel rough = c.system;
+  rough.setObject(roughObjectMidway(c.system, c.q, 1.0, Eigen::Vector3d::Constant(0.1)));
+  ModelFreeSettings settings;
+  settings.delay_steps = delay;
+  ModelFreeController mf(rough, settings);
+  const Scenario sc = makeScenario({c.name, rough, c.q}, 3);
+  const Eigen::VectorXd a_measured = Eigen::VectorXd::LinSpaced(c.system.nv(), -0.2, 0.3);
+  mf.step(sc.q, sc.v, sc.reference, a_measured);  // warm-up
+  long count = 0;
+  {
+    AllocationCounter counter;
+    for (int t = 0; t < delay + 2; ++t) mf.step(sc.q, sc.v, sc.reference, a_measured);
+    count = counter.stop();
+  }
+  EXPECT_TRUE(mf.estimateReady());
+  EXPECT_EQ(count, 0) << "heap allocations + frees in ModelFreeController::step";
+}
+
+TEST(Allocations, ControllerStepPlanar) {
+  const Case c = planarPaperCase();
+  checkController(c, CostKind::Torque);
+  checkController(c, CostKind::ContactForce);
+}
+
+TEST(Allocations, ControllerStepBaxter) {
+  BIMANUAL_REQUIRE_BAXTER();
+  const Case c = baxterCases(0).front();
+  checkController(c, CostKind::Torque);
+  checkController(c, CostKind::ContactForce);
+}
+
+TEST(Allocations, ModelFreeStepPlanar) {
+  const Case c = planarPaperCase();
+  checkModelFree(c, 1);
+  checkModelFree(c, 3);
+}
+
+TEST(Allocations, ModelFreeStepBaxter) {
+  BIMANUAL_REQUIRE_BAXTER();
+  const Case c = baxterCases(0).front();
+  checkModelFree(c, 1);
+  checkModelFree(c, 3);
+}
+
+// The posture task (nv > 2k) is part of the real-time path too.
+TEST(Allocations, ControllerStepWithPostureTaskBaxter) {
+  BIMANUAL_REQUIRE_BAXTER();
+  const Case c = baxterCases(0).front();
+  ControllerSettings settings;
+  settings.gains.posture_kp = 10.0;
+  settings.gains.posture_kd = 2.0;
+  settings.gains.q_posture = c.q;
+  Controller ctl(c.system, settings);
+  const Scenario sc = makeScenario(c, 4);
+  ctl.step(sc.q, sc.v, sc.reference);
+  long count = 0;
+  {
+    AllocationCounter counter;
+    ctl.step(sc.q, sc.v, sc.reference);
+    count = counter.stop();
+  }
+  EXPECT_EQ(count, 0);
+}
+
+}  // namespace
+}  // namespace bimanual::testing
