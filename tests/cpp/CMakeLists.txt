@@ -57,5 +57,6 @@ bimanual_add_test(test_errors)              # exceptions and their messages
 
 # Real-time: no heap allocation in a control step. Own executable: it replaces malloc & co.
 bimanual_add_test(test_allocations)
+target_sources(test_allocations PRIVATE alloc_counter.cpp)
 # Keep GCC from treating malloc/free pairs in the test as removable builtins.
 target_compile_options(test_allocations PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-fno-builtin>)

@@ -1,0 +1,192 @@
+"""`bimanual bench` (issue 5) in its fast mode: every method runs, every tau that is compared agrees
+with the analytic controller's, the JSON keeps its schema, the README section is generated from
+it. Speed is not tested (a shared CI machine cannot promise it).
+
+The end-to-end test builds the C++ benchmark binary in the user's cache folder when the sources
+are there (the first build of the core takes minutes; later runs reuse it)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from bimanual import Controller, bench
+
+#: Keys every row carries (issue 5's schema); more may be added, none renamed.
+ROW_KEYS = {"robot", "n", "k", "method", "cost", "median_us", "p10_us", "p90_us", "solve_us",
+            "allocations_per_step", "tau_agrees", "ratio_to_bimanual_cpp"}
+MACHINE_KEYS = {"cpu", "cores", "os"}
+VERSION_KEYS = {"bimanual", "pin", "proxsuite", "numpy", "compiler"}
+
+
+@pytest.fixture(scope="module")
+def planar_workload():
+    return bench.make_workload("planar", 12)
+
+
+def test_states_are_distinct_and_constraint_consistent(planar_workload):
+    w = planar_workload
+    assert len(w.states) == 12
+    assert w.closure_error < 1e-10, "Gauss-Newton keeps the chain closed"
+    assert w.constraint_velocity_error < 1e-10, "v lies in the null space of J_g"
+    ctrl = Controller(w.system)
+    qs = np.array([s.q for s in w.states])
+    assert np.min(np.linalg.norm(np.diff(qs, axis=0), axis=1)) > 1e-5, "a motion, not one state"
+    for s in w.states:
+        ctrl.compute_terms(s.q, s.v)
+        t = ctrl.terms()
+        assert max(t["closure_position_error"], t["closure_orientation_error"]) < 1e-10
+        assert np.max(np.abs(t["J_g"] @ s.v)) < 1e-10
+
+
+@pytest.mark.parametrize("name", ["planar", "baxter", "talos", "spatial_chain_6"])
+def test_numpy_qp_pipeline_matches_the_controller(name):
+    """The Python QP rows rebuild the terms with Pinocchio's Python API and eq. (21) in numpy:
+    their a_des equals the controller's, and the QP's equality rows hold at its (a_des, tau,
+    lambda) - two routes to one set of equations."""
+    w = bench.make_workload(name, 3)
+    ctrl = Controller(w.system, kp=bench.KP, kd=bench.KD)
+    qp = bench.PythonQp(w, "torque")
+    for s in w.states:
+        tau = ctrl.step(s.q, s.v, w.pose_argument(s), s.v_des, s.vdot_des)
+        qp.update(s, qp.terms(s.q, s.v))
+        a_des = qp.b[w.n + w.k:]
+        np.testing.assert_allclose(a_des, ctrl.a_des, atol=1e-8, err_msg="a_des, eq. (21)")
+        x = np.concatenate([ctrl.a_des, tau, ctrl.lambda_c])
+        residual = qp.A @ x - qp.b
+        assert np.max(np.abs(residual)) < 1e-8, f"dynamics and object rows: {residual}"
+
+
+def test_talos_workload_sizes():
+    s = bench.talos_box_system()
+    assert (s.nv, s.k) == (16, 6)
+    assert s.frame_a == "gripper_right_base_link" and s.frame_b == "gripper_left_base_link"
+
+
+def test_python_rows_run_and_agree():
+    doc = bench._strip(bench.run_benchmark(robots=("planar", "baxter"), n_states=6, repeats=1,
+                                           scaling=False, use_cpp=False))
+    rows = doc["rows"]
+    assert MACHINE_KEYS <= set(doc["machine"]) and {"bimanual", "pin", "numpy"} <= set(doc["versions"])
+    methods = {(r["robot"], r["method"], r["cost"]) for r in rows}
+    for robot in ("planar", "baxter"):
+        for cost in ("torque", "contact_force"):
+            assert (robot, "bimanual_python", cost) in methods
+            assert (robot, "proxsuite_python", cost) in methods
+        assert (robot, "tsid_python", None) in methods  # measured, or skipped with a reason
+    for r in rows:
+        assert ROW_KEYS <= set(r), f"row keys: {sorted(set(r))}"
+        if r.get("skipped"):
+            assert isinstance(r["skipped"], str) and r["skipped"]
+            continue
+        assert 0 < r["p10_us"] <= r["median_us"] <= r["p90_us"]
+        if r["method"] in ("bimanual_python", "proxsuite_python"):
+            assert r["tau_agrees"] is True, r
+    assert any(s["method"] == "*_cpp" for s in doc["skipped"]), "C++ rows off: said so"
+    text = bench.format_table(doc)
+    assert "bimanual_python" in text and "machine:" in text and "versions:" in text
+
+
+def test_tau_check_tolerance():
+    ref = np.array([[10.0, -20.0], [0.1, 0.2]])
+    assert bench._tau_check(ref + 5e-7, ref)[0] is True
+    assert bench._tau_check(ref + [[1e-5, 0], [0, 0]], ref)[0] is True  # 1e-5 / 20: scaled
+    assert bench._tau_check(ref + [[0, 0], [2e-6, 0]], ref)[0] is False  # scale max(1, 0.2) = 1
+    assert bench._tau_check(ref * np.nan, ref)[0] is False
+    assert bench._tau_check(None, ref) == (None, None)
+
+
+def _sample_doc():
+    row = dict(robot="planar", n=6, k=3, method="bimanual_cpp", cost="torque", median_us=4.0,
+               p10_us=3.9, p90_us=4.2, solve_us=2.5, allocations_per_step=0.0, tau_agrees=True,
+               ratio_to_bimanual_cpp=1.0, solve_ratio_to_bimanual_cpp=1.0)
+    qp = dict(row, method="proxsuite_cpp", median_us=16.0, solve_us=14.0,
+              allocations_per_step=4.0, ratio_to_bimanual_cpp=4.0, solve_ratio_to_bimanual_cpp=5.6)
+    tsid = dict(row, method="tsid_python", cost=None, skipped="TSID is not configured")
+    return {"machine": {"cpu": "Test CPU", "cores": 2, "os": "Linux", "python": "3.11"},
+            "versions": {"bimanual": "0.1.0", "pin": "4.1.0", "compiler": "GNU 12"},
+            "rows": [row, qp, tsid], "scaling": [], "skipped": []}
+
+
+def test_readme_section_between_markers(tmp_path):
+    readme = tmp_path / "README.md"
+    readme.write_text(f"# title\n\nbefore\n{bench.BEGIN_MARKER}\nold table\n{bench.END_MARKER}\nafter\n")
+    bench.update_readme(readme, _sample_doc())
+    text = readme.read_text()
+    assert "old table" not in text
+    assert text.startswith("# title\n\nbefore\n" + bench.BEGIN_MARKER)
+    assert text.endswith(bench.END_MARKER + "\nafter\n")
+    assert "Test CPU" in text and "pin 4.1.0" in text
+    assert "| planar (n=6, k=3) | **bimanual, C++** | 4.0 |" in text
+    assert "16.0 (4.00x)" in text
+    assert "TSID: not measured (TSID is not configured)" in text
+    readme.write_text("no markers here\n")
+    with pytest.raises(ValueError, match="bench:begin"):
+        bench.update_readme(readme, _sample_doc())
+
+
+def test_update_readme_script(tmp_path):
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[2] / "scripts" / "update_readme_bench.py"
+    if not script.is_file():
+        pytest.skip("scripts/ is not part of an installed package")
+    doc_path = tmp_path / "bench.json"
+    doc_path.write_text(json.dumps(_sample_doc()))
+    readme = tmp_path / "README.md"
+    readme.write_text(f"{bench.BEGIN_MARKER}\n{bench.END_MARKER}\n")
+    proc = subprocess.run([sys.executable, str(script), str(doc_path), "--readme", str(readme)],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    assert "**bimanual, C++**" in readme.read_text()
+
+
+def test_bench_fast_end_to_end(tmp_path):
+    """`python -m bimanual.bench --fast --json FILE`: exit code 0 (every compared tau agrees), the
+    JSON holds every row; with the C++ sources, the C++ rows are there and ours allocates
+    nothing."""
+    out = tmp_path / "bench.json"
+    proc = subprocess.run(
+        [sys.executable, "-m", "bimanual.bench", "--fast", "--json", str(out),
+         "--plot", str(tmp_path / "bench_scaling.png")],
+        capture_output=True, text=True, timeout=1800)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    doc = json.loads(out.read_text())
+    assert MACHINE_KEYS <= set(doc["machine"]) and VERSION_KEYS <= set(doc["versions"])
+    assert "machine:" in proc.stdout and "versions:" in proc.stdout
+    rows = doc["rows"]
+    assert {r["robot"] for r in rows} == {"planar", "baxter", "talos"}
+    for r in rows:
+        assert ROW_KEYS <= set(r)
+        assert r.get("skipped") or r["tau_agrees"] in (True, None), r
+    cpp = [r for r in rows if r["language"] == "cpp" and not r.get("skipped")]
+    if bench.source_dir() is None or not cpp:
+        assert any(s["method"] == "*_cpp" for s in doc["skipped"]), "why no C++ rows"
+        return
+    ours = [r for r in cpp if r["method"] == "bimanual_cpp"]
+    assert len(ours) == 6
+    assert all(r["allocations_per_step"] == 0 for r in ours), "a control step allocates nothing"
+    for method in ("pinocchio_terms_cpp", "kkt_cpp", "kkt_reduced_cpp", "proxsuite_cpp"):
+        assert any(r["method"] == method for r in cpp), method
+    for r in cpp:
+        if r["cost"] is not None:
+            assert r["tau_agrees"] is True, r
+            assert r["ratio_to_bimanual_cpp"] > 0
+    assert doc["scaling"], "the scaling study ran"
+    assert (tmp_path / "bench_scaling.png").stat().st_size > 1000
+
+
+def test_without_sources_times_the_python_rows_and_says_why(monkeypatch):
+    """An installed wheel has no C++ sources: the bench says so and times the Python rows."""
+    monkeypatch.setattr(bench, "source_dir", lambda: None)
+    doc = bench._strip(bench.run_benchmark(robots=("planar",), n_states=3, repeats=1))
+    reasons = [s["reason"] for s in doc["skipped"] if s["method"] == "*_cpp"]
+    assert reasons and "sources are not available" in reasons[0]
+    assert any(s["method"] == "scaling" for s in doc["skipped"])
+    assert {r["language"] for r in doc["rows"]} == {"python"}
+    assert all(r["ratio_to_bimanual_cpp"] is None for r in doc["rows"])
+    assert "sources are not available" in bench.format_table(doc)
