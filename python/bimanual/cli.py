@@ -79,8 +79,9 @@ def main(argv: list[str] | None = None) -> int:
     rp.add_argument("--fast", action="store_true",
                     help="test mode: shorter horizon, fewer sweep points, smaller GIF")
     rp.set_defaults(func=_reproduce)
-    from bimanual import bench
+    from bimanual import bench, simulate
 
+    simulate.add_parser(sub)
     bench.add_parser(sub)
     args = parser.parse_args(argv)
     return args.func(args)
