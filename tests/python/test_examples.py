@@ -50,3 +50,22 @@ def test_cli_rejects_an_unknown_variant():
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode != 0
     assert "invalid choice" in proc.stderr and "paper" in proc.stderr
+
+
+README = __import__("pathlib").Path(__file__).resolve().parents[2] / "README.md"
+
+
+@pytest.mark.skipif(not README.is_file(), reason="README.md is not next to the tests")
+def test_readme_python_block_runs_and_tracks_its_claims():
+    """The README's 'Python, in a dozen lines' runs as printed; its tau is the API's tau and the
+    model-free step returns finite torques."""
+    text = README.read_text()
+    block = re.search(r"## Python, in a dozen lines\n\n```python\n(.*?)```", text, re.S).group(1)
+    scope = {}
+    exec(compile(block, str(README), "exec"), scope)
+    system, q = scope["system"], scope["q"]
+    ref = bimanual.Controller(system, cost=bimanual.CostKind.CONTACT_FORCE, kp=200.0, kd=40.0)
+    expected = ref.step(q, np.zeros(system.nv), np.array([0.0, 0.9, 0.0]), np.zeros(3), np.zeros(3))
+    np.testing.assert_allclose(scope["ctrl"].tau, expected, rtol=0, atol=0)
+    assert np.all(np.isfinite(scope["tau"])) and scope["tau"].shape == (system.nu,)
+    assert set(scope["terms"]) >= {"M", "h", "J_g", "M_hat", "h_hat", "P_qr", "G_o"}
