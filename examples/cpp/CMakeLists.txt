@@ -12,6 +12,7 @@ if(Python_EXECUTABLE)
     OUTPUT_VARIABLE cmeel_prefixes OUTPUT_STRIP_TRAILING_WHITESPACE)
   list(APPEND CMAKE_PREFIX_PATH ${cmeel_prefixes})
 endif()
+set(Boost_NO_WARN_NEW_VERSIONS ON)  # Boost 1.90 of the wheels is newer than CMake's FindBoost
 find_package(bimanual 0.1 REQUIRED)
 add_executable(paper_planar_q0 paper_planar_q0.cpp)
 target_link_libraries(paper_planar_q0 PRIVATE bimanual::bimanual)
