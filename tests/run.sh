@@ -6,23 +6,21 @@
 # libgtest-dev). Run from anywhere: bash tests/run.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
-ROOT=$PWD
 PY=${PYTHON:-python3}
 
 echo "== pip install .[test]"
 "$PY" -m pip install --quiet ".[test]"
 
-echo "== C++ core: build and ctest (and the benchmark binary)"
-cmake -S . -B build/cpp -G Ninja -DCMAKE_BUILD_TYPE=Release -DBIMANUAL_BUILD_BENCHMARKS=ON \
+echo "== C++ core: build and ctest"
+cmake -S . -B build/cpp -G Ninja -DCMAKE_BUILD_TYPE=Release \
   -DPython_EXECUTABLE="$(command -v "$PY")" >/dev/null
 cmake --build build/cpp --parallel 2
 ctest --test-dir build/cpp --output-on-failure
 
 echo "== pytest"
-# Run outside the source tree so that the installed package is the one under test; the benchmark
-# tests use the binary just built.
-(cd tests/python && BIMANUAL_SOURCE_DIR="$ROOT" \
-  BIMANUAL_BENCH_BINARY="$ROOT/build/cpp/bench/bimanual_bench" "$PY" -m pytest -q -p no:cacheprovider)
+# Run outside the source tree so that the installed package (with its C++ benchmark binary) is
+# the one under test.
+(cd tests/python && "$PY" -m pytest -q -p no:cacheprovider)
 
 echo "== examples"
 for example in examples/*.py; do

@@ -409,6 +409,12 @@ def _cmeel_prefixes() -> list[str]:
                    if p and (Path(p) / "cmeel.prefix").is_dir()})
 
 
+def installed_binary() -> Path | None:
+    """The benchmark binary that `pip install .` builds with the extension, if present."""
+    candidate = Path(__file__).resolve().parent / "bin" / "bimanual_bench"
+    return candidate if candidate.is_file() and os.access(candidate, os.X_OK) else None
+
+
 def build_binary(jobs: int = 2) -> tuple[Path | None, str, float]:
     """Configure (once) and build bench/bimanual_bench in the cache folder; ninja/make rebuild
     only what changed. Returns (binary or None, message, seconds spent)."""
@@ -1048,9 +1054,13 @@ def run_benchmark(robots=ROBOTS, n_states: int = 300, repeats: int = 10, scaling
     build_seconds = 0.0
     bin_path: Path | None = None
     if use_cpp:
+        installed = installed_binary()
         if binary:
             bin_path = Path(binary)
             cpp_message = f"C++ benchmark {bin_path} (given)"
+        elif installed is not None:
+            bin_path = installed
+            cpp_message = f"C++ benchmark {bin_path} (installed with the package)"
         else:
             bin_path, cpp_message, build_seconds = build_binary(jobs)
         _log("bench: " + cpp_message)
