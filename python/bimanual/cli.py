@@ -84,7 +84,13 @@ def main(argv: list[str] | None = None) -> int:
     simulate.add_parser(sub)
     bench.add_parser(sub)
     args = parser.parse_args(argv)
-    return args.func(args)
+    from bimanual._core import BimanualError
+
+    try:
+        return args.func(args)
+    except BimanualError as e:  # a bad input or setting: the message says which; no traceback
+        print(f"bimanual {args.command}: error: {e}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

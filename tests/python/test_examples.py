@@ -69,3 +69,19 @@ def test_readme_python_block_runs_and_tracks_its_claims():
     np.testing.assert_allclose(scope["ctrl"].tau, expected, rtol=0, atol=0)
     assert np.all(np.isfinite(scope["tau"])) and scope["tau"].shape == (system.nu,)
     assert set(scope["terms"]) >= {"M", "h", "J_g", "M_hat", "h_hat", "P_qr", "G_o"}
+
+
+def test_cli_reports_a_bad_setting_without_a_traceback(tmp_path):
+    """A bad scenario value ends the command with exit code 2 and one line naming file and key."""
+    scenario = README.parent / "scenarios" / "baxter_box.toml"
+    if not scenario.is_file():
+        pytest.skip("scenarios/ is not next to the tests")
+    bad = tmp_path / "bad.toml"
+    bad.write_text(scenario.read_text().replace("mass = 2.0 ", "mass = -2.0 ", 1))
+    proc = subprocess.run([sys.executable, "-m", "bimanual.cli", "simulate", str(bad), "--short",
+                           "--out", str(tmp_path / "out")], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+    assert re.search(r"error: .*bad\.toml: \[object\] mass: expected a positive number, got -2\.0",
+                     proc.stderr), proc.stderr
