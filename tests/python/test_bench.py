@@ -8,6 +8,7 @@ are there (the first build of the core takes minutes; later runs reuse it)."""
 from __future__ import annotations
 
 import json
+from pathlib import Path
 import subprocess
 import sys
 
@@ -147,8 +148,8 @@ def test_update_readme_script(tmp_path):
 
 def test_bench_fast_end_to_end(tmp_path):
     """`python -m bimanual.bench --fast --json FILE`: exit code 0 (every compared tau agrees), the
-    JSON holds every row; with the C++ sources, the C++ rows are there and ours allocates
-    nothing."""
+    JSON holds every row; with the C++ binary (installed with the package, or built from the
+    sources), the C++ rows are there and ours allocates nothing."""
     out = tmp_path / "bench.json"
     proc = subprocess.run(
         [sys.executable, "-m", "bimanual.bench", "--fast", "--json", str(out),
@@ -164,7 +165,7 @@ def test_bench_fast_end_to_end(tmp_path):
         assert ROW_KEYS <= set(r)
         assert r.get("skipped") or r["tau_agrees"] in (True, None), r
     cpp = [r for r in rows if r["language"] == "cpp" and not r.get("skipped")]
-    if bench.source_dir() is None or not cpp:
+    if not cpp:
         assert any(s["method"] == "*_cpp" for s in doc["skipped"]), "why no C++ rows"
         return
     ours = [r for r in cpp if r["method"] == "bimanual_cpp"]
@@ -181,8 +182,11 @@ def test_bench_fast_end_to_end(tmp_path):
 
 
 def test_without_sources_times_the_python_rows_and_says_why(monkeypatch):
-    """An installed wheel has no C++ sources: the bench says so and times the Python rows."""
+    """Without the benchmark binary and without the C++ sources to build it, the bench says so
+    and times the Python rows."""
     monkeypatch.setattr(bench, "source_dir", lambda: None)
+    monkeypatch.setattr(bench, "installed_binary", lambda: None)
+    monkeypatch.delenv("BIMANUAL_BENCH_BINARY", raising=False)
     doc = bench._strip(bench.run_benchmark(robots=("planar",), n_states=3, repeats=1))
     reasons = [s["reason"] for s in doc["skipped"] if s["method"] == "*_cpp"]
     assert reasons and "sources are not available" in reasons[0]
@@ -190,3 +194,14 @@ def test_without_sources_times_the_python_rows_and_says_why(monkeypatch):
     assert {r["language"] for r in doc["rows"]} == {"python"}
     assert all(r["ratio_to_bimanual_cpp"] is None for r in doc["rows"])
     assert "sources are not available" in bench.format_table(doc)
+
+
+def test_the_installed_package_ships_the_benchmark_binary():
+    """`pip install .` builds bimanual/bin/bimanual_bench: `bimanual bench` needs no build."""
+    if Path(bench.__file__).resolve().parents[1].name == "python":
+        pytest.skip("an editable install from the sources builds the binary on demand instead")
+    binary = bench.installed_binary()
+    assert binary is not None, "bimanual/bin/bimanual_bench is missing from the installed package"
+    proc = subprocess.run([str(binary), "--help"], capture_output=True, text=True, timeout=60)
+    assert proc.returncode in (0, 1, 2), proc.stderr  # it runs: its libraries are found
+    assert "error while loading shared libraries" not in proc.stderr
