@@ -117,7 +117,7 @@ const Eigen::VectorXd& Controller::computeTorque(const Eigen::Ref<const Eigen::V
   if (settings_.cost == CostKind::ContactForce) {
     // Eq. (15): the contact-force cost as a torque cost with a state-dependent weight.
     computeHandJacobianQR(ws_.robot.J, settings_.rank_tolerance, ws_.hand_qr);
-    id.A.noalias() = ws_.projector.P * S.transpose();
+    actuatedProjector(ws_.projector.P, S, id.A);
     computeContactForceCost(ws_.hand_qr, settings_.W_lambda, S, ws_.robot.M, ws_.robot.h, a_des_,
                             id.A, ws_.contact_cost);
     id.W_llt.compute(ws_.contact_cost.W_tau);

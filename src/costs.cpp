@@ -22,10 +22,20 @@ void computeContactForceCost(const HandJacobianQR& f,
                              const Eigen::Ref<const Eigen::VectorXd>& h,
                              const Eigen::Ref<const Eigen::VectorXd>& a,
                              const Eigen::Ref<const Eigen::MatrixXd>& A, ContactForceCost& cost) {
-  cost.WlC.noalias() = W_lambda * f.C;
-  cost.W_c.noalias() = f.C.transpose() * cost.WlC;
-  cost.SWc.noalias() = S * cost.W_c;
-  cost.W_tau.noalias() = cost.SWc * S.transpose();
+  // W_lambda = I and S = I (the common cases) skip their products; the result is the same.
+  if (W_lambda.isIdentity(0.0))
+    cost.W_c.noalias() = f.C.transpose() * f.C;
+  else {
+    cost.WlC.noalias() = W_lambda * f.C;
+    cost.W_c.noalias() = f.C.transpose() * cost.WlC;
+  }
+  if (S.rows() == S.cols() && S.isIdentity(0.0)) {
+    cost.SWc = cost.W_c;
+    cost.W_tau = cost.W_c;
+  } else {
+    cost.SWc.noalias() = S * cost.W_c;
+    cost.W_tau.noalias() = cost.SWc * S.transpose();
+  }
   cost.alpha = std::max(cost.W_tau.trace() / static_cast<double>(cost.W_tau.rows()), 1e-12);
   cost.W_tau.noalias() += cost.alpha * (A.transpose() * A);
   cost.c = h;

@@ -19,10 +19,19 @@ InverseDynamics::InverseDynamics(int nv, int k, int nu) : W_llt(nu), gram_llt(nv
   r.setConstant(nv - k, nan);
 }
 
+void actuatedProjector(const Eigen::Ref<const Eigen::MatrixXd>& P,
+                       const Eigen::Ref<const Eigen::MatrixXd>& S, Eigen::Ref<Eigen::MatrixXd> A) {
+  // Full actuation (S = I) is the common case: skip the (nv - k) x nv x nv product.
+  if (S.rows() == S.cols() && S.isIdentity(0.0))
+    A = P;
+  else
+    A.noalias() = P * S.transpose();
+}
+
 void factorizeWeightedInverse(const Eigen::Ref<const Eigen::MatrixXd>& P,
                               const Eigen::Ref<const Eigen::MatrixXd>& S, double rank_tolerance,
                               InverseDynamics& id) {
-  id.A.noalias() = P * S.transpose();
+  actuatedProjector(P, S, id.A);
   id.Winv_At = id.A.transpose();
   id.W_llt.solveInPlace(id.Winv_At);
   id.gram.noalias() = id.A * id.Winv_At;

@@ -24,6 +24,10 @@ struct InverseDynamics {
   Eigen::VectorXd r;                     ///< (nv - k) scratch
 };
 
+/// A = P S^T (nv - k, nu); a copy of P when S is the identity. Allocates nothing.
+void actuatedProjector(const Eigen::Ref<const Eigen::MatrixXd>& P,
+                       const Eigen::Ref<const Eigen::MatrixXd>& S, Eigen::Ref<Eigen::MatrixXd> A);
+
 /// Factorises A W^-1 A^T for the current P, S and the weight already in `id.W_llt`.
 /// Throws SingularConfiguration if P S^T has rank below nv - k (the actuation cannot produce
 /// every constraint-consistent motion). Allocates nothing on success.
