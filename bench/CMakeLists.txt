@@ -1,7 +1,7 @@
 # The benchmark binary of issue 5: per-step cost of the analytic controller against the same
 # problem solved as a dense KKT system and as a ProxSuite dense QP, with a heap-allocation counter.
-# Built from the top-level project with -DBIMANUAL_BUILD_BENCHMARKS=ON; `bimanual bench` builds it
-# on demand into the user's cache folder and feeds it workloads (see python/bimanual/bench.py).
+# Built from the top-level project with -DBIMANUAL_BUILD_BENCHMARKS=ON (`pip install .` does, and
+# ships it in the package's bin/); `bimanual bench` feeds it workloads (python/bimanual/bench/).
 #
 # A plain timing loop with its own JSON output rather than Google Benchmark: every method must be
 # timed per control step over the same sequence of states (warm starts follow the motion), split

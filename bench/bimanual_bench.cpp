@@ -4,21 +4,23 @@
 //   bimanual_bench --workload FILE [--workload FILE ...] --out FILE.json [--tau-dir DIR]
 //                  [--repeats N] [--methods m1,m2,...]
 //
-// A workload (written by python/bimanual/bench.py) is a robot (Pinocchio text archive), the grasp
-// frames, the object, and a sequence of constraint-consistent states (q, v) along a smooth motion,
-// each with an object reference. Every method is timed per control step, from the same
-// (q, v, reference) to tau, the Pinocchio terms included, over `repeats` passes through the
+// A workload (written by the Python package bimanual.bench) is a robot (Pinocchio text archive),
+// the grasp frames, the object, and a sequence of constraint-consistent states (q, v) along a
+// smooth motion, each with an object reference. Every method is timed per control step, from the
+// same (q, v, reference) to tau, the Pinocchio terms included, over `repeats` passes through the
 // sequence (consecutive states: warm starts follow the motion; the passes of the methods
 // alternate, so that a changing machine load is spread over all of them). Each step is timed on
 // its own (steady_clock, ~20 ns per read), and split after the shared Pinocchio terms (M, h, hand
-// Jacobians, Jdot v: computeRobotTerms) into "solve" time. Heap allocations are counted over the
-// timed passes (tests/cpp/alloc_counter.cpp). Each method's tau is compared with the analytic controller's
-// on every state.
+// Jacobians, Jdot v: computeRobotTerms) into "solve" time; for the analytic controller that is the
+// library's own split point, Controller::computeRobotTerms then Controller::stepFromRobotTerms.
+// Heap allocations are counted over the timed passes (tests/cpp/alloc_counter.cpp). Each method's
+// tau is compared with the analytic controller's on every state.
 //
 // Methods (rows of the JSON):
 //   pinocchio_terms_cpp   computeRobotTerms alone: the unavoidable cost.
-//   bimanual_cpp          Controller::step (public API); solve = the same pipeline called function
-//                         by function, timed after computeRobotTerms (tau checked identical).
+//   bimanual_cpp          Controller::step (public API); solve = Controller::stepFromRobotTerms,
+//                         timed after Controller::computeRobotTerms on a second controller (tau
+//                         checked identical).
 //   kkt_cpp               QP in x = (a, tau, lambda): arms' dynamics M a + h = S^T tau + J^T lambda
 //                         (nv rows), object's dynamics M_o (J_ob a + Jdot_ob v) + h_o = -G_o^T lambda
 //                         (k rows), and the motion a = a_des of eq. (21) (nv rows), under the same
@@ -77,7 +79,7 @@ struct Workload {
   std::vector<State> states;
 };
 
-/// Whitespace-separated tokens with keys, written by bench.py (`_write_workload`).
+/// Whitespace-separated tokens with keys, written by the Python side (bimanual.bench).
 class Reader {
  public:
   explicit Reader(const std::string& path) : path_(path), in_(path) {
@@ -413,8 +415,8 @@ struct ControllerMethod : Method {
     row.method = "bimanual_cpp";
     row.cost = cost;
     row.note =
-        "Controller::step (terms, eq. 21, eq. 10, eqs. 12, 2, 16); solve_us from the same "
-        "pipeline called function by function, timed after computeRobotTerms";
+        "Controller::step (terms, eq. 21, eq. 10, eqs. 12, 2, 16); solve_us = "
+        "Controller::stepFromRobotTerms, timed after Controller::computeRobotTerms";
   }
   const VectorXd& step(const State& st, Clock::time_point&) override {
     return controller.step(st.q, st.v, st.reference);
@@ -422,56 +424,20 @@ struct ControllerMethod : Method {
   Controller controller;
 };
 
-/// The controller's step called function by function, as Controller::computeTerms,
-/// computeDesiredAcceleration and computeTorque chain them (without the input checks), to time
-/// the part after the Pinocchio terms. Its tau is checked against Controller::step's.
-struct DecomposedMethod : Method {
-  DecomposedMethod(const Workload& w, Cost cost)
-      : s(*w.system), settings(settingsFor(w, cost)), ws(s) {
-    row.method = "bimanual_cpp_decomposed";
+/// The same step through the library's split point: Controller::computeRobotTerms (the Pinocchio
+/// terms), then Controller::stepFromRobotTerms (everything after them), timed apart. Its tau is
+/// checked against Controller::step's.
+struct SplitMethod : Method {
+  SplitMethod(const Workload& w, Cost cost) : controller(*w.system, settingsFor(w, cost)) {
+    row.method = "bimanual_cpp_split";
     row.cost = cost;
-    const int nu = s.nu(), k = s.k();
-    W_tau = MatrixXd::Identity(nu, nu);
-    W_lambda = MatrixXd::Identity(2 * k, 2 * k);
-    ws.inverse_dynamics.W_llt.compute(W_tau);
-    ws.tau0.setZero(nu);  // -b_tau, b_tau = 0
   }
   const VectorXd& step(const State& st, Clock::time_point& split) override {
-    const double tol = settings.rank_tolerance;
-    computeRobotTerms(s, ws.robot, st.q, st.v);
+    controller.computeRobotTerms(st.q, st.v);
     split = Clock::now();
-    computeGraspMap(s, ws.robot, ws.grasp);
-    computeGraspJacobian(s, ws.robot, ws.grasp, ws.grasp_jacobian);
-    computeCombinedDynamics(s, ws.robot, ws.grasp, ws.grasp_jacobian, ws.dynamics);
-    computeProjector(ws.grasp_jacobian.J_g, tol, ws.projector);
-    computeObjectTask(s, ws.grasp, ws.grasp_jacobian, st.reference, settings.gains, st.q, st.v,
-                      tol, ws.task);
-    const VectorXd& a_des = ws.task.a_des;
-    const MatrixXd& S = s.actuation();
-    InverseDynamics& id = ws.inverse_dynamics;
-    const VectorXd* tau0 = &ws.tau0;
-    if (settings.cost == CostKind::ContactForce) {
-      computeHandJacobianQR(ws.robot.J, tol, ws.hand_qr);
-      id.A.noalias() = ws.projector.P * S.transpose();
-      computeContactForceCost(ws.hand_qr, W_lambda, S, ws.robot.M, ws.robot.h, a_des, id.A,
-                              ws.contact_cost);
-      id.W_llt.compute(ws.contact_cost.W_tau);
-      tau0 = &ws.contact_cost.tau0;
-    }
-    factorizeWeightedInverse(ws.projector.P, S, tol, id);
-    computeTorque(ws.projector.P, ws.dynamics.M_hat, ws.dynamics.h_hat, a_des, *tau0, id);
-    const GraspMap& g = ws.grasp;
-    const GraspJacobian& gj = ws.grasp_jacobian;
-    computeContactForce(ws.projector, ws.dynamics.M_hat, ws.dynamics.h_hat, S, a_des, id.tau,
-                        g.G_oa, g.G_ob_inv, ws.dynamics.M_o, ws.dynamics.h_o, gj.J_ob,
-                        gj.Jdot_ob_v, ws.contact);
-    computeForceDecomposition(g.G_o, ws.contact.lambda, ws.split);
-    return id.tau;
+    return controller.stepFromRobotTerms(st.reference);
   }
-  const SystemModel& s;
-  ControllerSettings settings;
-  Workspace ws;
-  MatrixXd W_tau, W_lambda;
+  Controller controller;
 };
 
 /// The (a, tau, lambda) or (tau, lambda) QP as one dense KKT system.
@@ -562,8 +528,8 @@ struct ProxsuiteMethod : Method {
 };
 #endif
 
-/// Every requested method of a workload, passes interleaved; the decomposed controller's solve
-/// times go into the bimanual_cpp rows.
+/// Every requested method of a workload, passes interleaved; the split route's solve times go into
+/// the bimanual_cpp rows (JSON keys decomposed_*: the split route's whole step).
 std::vector<Row> runWorkload(const Workload& w, int repeats,
                              const std::function<bool(const std::string&)>& wants) {
   std::vector<std::unique_ptr<Method>> methods;
@@ -571,7 +537,7 @@ std::vector<Row> runWorkload(const Workload& w, int repeats,
   if (wants("pinocchio_terms_cpp")) methods.push_back(std::make_unique<TermsMethod>(w));
   for (Cost cost : {Cost::Torque, Cost::ContactForce}) {
     methods.push_back(std::make_unique<ControllerMethod>(w, cost));  // always: the reference
-    methods.push_back(std::make_unique<DecomposedMethod>(w, cost));
+    methods.push_back(std::make_unique<SplitMethod>(w, cost));
     if (wants("kkt_cpp")) methods.push_back(std::make_unique<KktMethod>(w, cost, false));
     if (wants("kkt_reduced_cpp")) methods.push_back(std::make_unique<KktMethod>(w, cost, true));
     if (wants("proxsuite_cpp")) {
@@ -590,7 +556,7 @@ std::vector<Row> runWorkload(const Workload& w, int repeats,
   std::vector<Row> rows;
   for (std::size_t i = 0; i < methods.size(); ++i) {
     Row& row = methods[i]->row;
-    if (row.method == "bimanual_cpp_decomposed") {
+    if (row.method == "bimanual_cpp_split") {
       Row& api = rows.back();  // the ControllerMethod just before
       api.solve_ns = row.solve_ns;
       api.extra["decomposed_median_us"] = quantile(row.whole_ns, 0.5) * 1e-3;

@@ -17,23 +17,33 @@ CombinedDynamics::CombinedDynamics(const SystemModel& system) {
   w.setConstant(k, nan);
 }
 
+void objectGravityBias(const SystemModel& system, const ObjectModel& object,
+                       Eigen::Ref<Eigen::VectorXd> h_o_gravity) {
+  const double m = object.mass;
+  const Eigen::Vector3d g = system.gravity();
+  if (system.taskSpace() == TaskSpace::Planar) {
+    h_o_gravity << -m * g.x(), -m * g.y(), 0.0;
+  } else {
+    h_o_gravity.head<3>() = -m * g;
+    h_o_gravity.tail<3>().setZero();
+  }
+}
+
 void objectDynamics(const SystemModel& system, const ObjectModel& object,
                     const Eigen::Matrix3d& R_o, const Eigen::Ref<const Eigen::VectorXd>& v_o,
                     Eigen::Ref<Eigen::MatrixXd> M_o, Eigen::Ref<Eigen::VectorXd> h_o) {
   const double m = object.mass;
-  const Eigen::Vector3d g = system.gravity();
   M_o.setZero();
+  objectGravityBias(system, object, h_o);
   if (system.taskSpace() == TaskSpace::Planar) {
     M_o(0, 0) = M_o(1, 1) = m;
     M_o(2, 2) = object.inertia(2, 2);
-    h_o << -m * g.x(), -m * g.y(), 0.0;
   } else {
     M_o.topLeftCorner<3, 3>().diagonal().setConstant(m);
     const Eigen::Matrix3d I_world = R_o * object.inertia * R_o.transpose();
     M_o.bottomRightCorner<3, 3>() = I_world;
     const Eigen::Vector3d w = v_o.tail<3>();
-    h_o.head<3>() = -m * g;
-    h_o.tail<3>() = w.cross(I_world * w);
+    h_o.tail<3>() = w.cross(I_world * w);  // plus the gyroscopic term
   }
 }
 

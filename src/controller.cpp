@@ -71,20 +71,32 @@ Controller::Controller(const SystemModel& system, const ControllerSettings& sett
   ws_.tau0 = -settings_.b_tau;
 }
 
-void Controller::computeTerms(const Eigen::Ref<const Eigen::VectorXd>& q,
-                              const Eigen::Ref<const Eigen::VectorXd>& v) {
+void Controller::computeRobotTerms(const Eigen::Ref<const Eigen::VectorXd>& q,
+                                   const Eigen::Ref<const Eigen::VectorXd>& v) {
   const SystemModel& s = *system_;
   detail::checkVector(q, s.nq(), "q", "model.nq");
   detail::checkVector(v, s.nv(), "v", "model.nv");
-  terms_ready_ = false;
+  robot_terms_ready_ = terms_ready_ = false;
   q_ = q;
   v_ = v;
-  computeRobotTerms(s, ws_.robot, q, v);
+  bimanual::computeRobotTerms(s, ws_.robot, q, v);
+  robot_terms_ready_ = true;
+}
+
+void Controller::computeTermsFromRobotTerms() {
+  const SystemModel& s = *system_;
+  terms_ready_ = false;
   computeGraspMap(s, ws_.robot, ws_.grasp);
   computeGraspJacobian(s, ws_.robot, ws_.grasp, ws_.grasp_jacobian);
   computeCombinedDynamics(s, ws_.robot, ws_.grasp, ws_.grasp_jacobian, ws_.dynamics);
   computeProjector(ws_.grasp_jacobian.J_g, settings_.rank_tolerance, ws_.projector);
   terms_ready_ = true;
+}
+
+void Controller::computeTerms(const Eigen::Ref<const Eigen::VectorXd>& q,
+                              const Eigen::Ref<const Eigen::VectorXd>& v) {
+  computeRobotTerms(q, v);
+  computeTermsFromRobotTerms();
 }
 
 void Controller::checkReference(const ObjectReference& r) const {
@@ -143,12 +155,20 @@ const Eigen::VectorXd& Controller::computeTorque(const Eigen::Ref<const Eigen::V
   return id.tau;
 }
 
+const Eigen::VectorXd& Controller::stepFromRobotTerms(const ObjectReference& reference) {
+  if (!robot_terms_ready_)
+    throw CallOrderError(
+        "stepFromRobotTerms: call computeRobotTerms(q, v) (Python: compute_robot_terms) first");
+  computeTermsFromRobotTerms();
+  computeDesiredAcceleration(reference);
+  return computeTorque(ws_.task.a_des);
+}
+
 const Eigen::VectorXd& Controller::step(const Eigen::Ref<const Eigen::VectorXd>& q,
                                         const Eigen::Ref<const Eigen::VectorXd>& v,
                                         const ObjectReference& reference) {
-  computeTerms(q, v);
-  computeDesiredAcceleration(reference);
-  return computeTorque(ws_.task.a_des);
+  computeRobotTerms(q, v);
+  return stepFromRobotTerms(reference);
 }
 
 const Eigen::MatrixXd& Controller::weight() const {

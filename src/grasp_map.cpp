@@ -37,6 +37,13 @@ void leverMapRate(TaskSpace space, const Eigen::Vector3d& p, Eigen::Ref<Eigen::M
   G.diagonal().setZero();
 }
 
+void graspMatrix(TaskSpace space, const Eigen::Vector3d& p_oa, const Eigen::Vector3d& p_ob,
+                 Eigen::Ref<Eigen::MatrixXd> G_o) {
+  const int k = taskDimension(space);
+  leverMap(space, p_oa, G_o.topRows(k));
+  leverMap(space, p_ob, G_o.bottomRows(k));
+}
+
 Eigen::Vector3d log3(const Eigen::Matrix3d& R) {
   const Eigen::AngleAxisd aa(R);
   return aa.angle() * aa.axis();
@@ -65,8 +72,9 @@ void computeGraspMap(const SystemModel& system, const RobotTerms& robot, GraspMa
   }
   g.p_oa = g.p_o - robot.p_a;
   g.p_ob = g.p_o - robot.p_b;
-  leverMap(space, g.p_oa, g.G_oa);
-  leverMap(space, g.p_ob, g.G_ob);
+  graspMatrix(space, g.p_oa, g.p_ob, g.G_o);  // eq. (3)
+  g.G_oa = g.G_o.topRows(k);
+  g.G_ob = g.G_o.bottomRows(k);
   leverMap(space, -g.p_ob, g.G_ob_inv);
   // v_o = G_ob^-1 J_b v (eq. 5).
   g.v_o.noalias() = g.G_ob_inv * robot.v_b;
@@ -81,8 +89,6 @@ void computeGraspMap(const SystemModel& system, const RobotTerms& robot, GraspMa
   g.pdot_ob = pdot_o - pdot_b;
   leverMapRate(space, g.pdot_oa, g.Gdot_oa);
   leverMapRate(space, g.pdot_ob, g.Gdot_ob);
-  g.G_o.topRows(k) = g.G_oa;
-  g.G_o.bottomRows(k) = g.G_ob;
 }
 
 }  // namespace bimanual

@@ -28,11 +28,16 @@ ModelFreeController::ModelFreeController(const SystemModel& rough_system,
                                          const ModelFreeSettings& settings)
     : base_(rough_system, torqueCost(settings.controller)),
       delay_(settings.delay_steps),
+      initial_estimate_(settings.initial_estimate),
       id_(rough_system.nv(), rough_system.k(), rough_system.nu()),
       hand_qr_(rough_system.nv(), rough_system.k()) {
   if (delay_ < 1)
     throw InvalidArgument("delay_steps: expected an integer >= 1 (L in control periods), got " +
                           std::to_string(delay_));
+  if (initial_estimate_ != InitialEstimate::Zero &&
+      initial_estimate_ != InitialEstimate::StaticHold)
+    throw InvalidArgument("initial_estimate: expected Zero or StaticHold, got the value " +
+                          std::to_string(static_cast<int>(initial_estimate_)));
   const int nv = rough_system.nv(), k = rough_system.k(), nu = rough_system.nu();
   const double nan = std::numeric_limits<double>::quiet_NaN();
   id_.W_llt.compute(base_.settings().W_tau);
@@ -50,6 +55,9 @@ ModelFreeController::ModelFreeController(const SystemModel& rough_system,
   zero_nu_.setZero(nu);
   Mbar_hat_.setConstant(nv, nv, nan);
   MoJob_.setConstant(k, nv, nan);
+  h_o_gravity_.setConstant(k, nan);
+  hold_nv_.setConstant(nv, nan);
+  hold_p_.setConstant(nv - k, nan);
 }
 
 void ModelFreeController::reset() {
@@ -77,7 +85,7 @@ const Eigen::VectorXd& ModelFreeController::step(const Eigen::Ref<const Eigen::V
   ready_ = ring_count_ == delay_;
   // With a full ring, the slot at ring_head_ holds the oldest estimate, H(t - L).
   if (ready_) H_used_ = ring_[ring_head_];
-  else H_used_.setZero();
+  else H_used_.setZero();  // InitialEstimate::StaticHold: set below, once P is known
 
   base_.computeTerms(q, v);
   base_.computeDesiredAcceleration(reference);
@@ -94,6 +102,14 @@ const Eigen::VectorXd& ModelFreeController::step(const Eigen::Ref<const Eigen::V
   id_.d = Ph_;
   id_.d.noalias() += PM_ * a_des;
   applyWeightedInverse(id_, id_.d, tau_nom_);
+  if (!ready_ && initial_estimate_ == InitialEstimate::StaticHold) {
+    // H_0 = A^# P J_ob^T h_bar_o(q, v = 0): what remains of the object's terms of eq. (18) at
+    // v = 0, a = 0 (no Jdot v, no gyroscopic term), i.e. A^# P (h_bar_hat - h) at rest.
+    objectGravityBias(s, s.object(), h_o_gravity_);
+    hold_nv_.noalias() = ws.grasp_jacobian.J_ob.transpose() * h_o_gravity_;
+    hold_p_.noalias() = P * hold_nv_;
+    applyWeightedInverse(id_, hold_p_, H_used_);
+  }
   tau_ = tau_nom_ + H_used_;  // eq. (20)
 
   // Keep what eq. (19) needs at the next step: A^# P M_bar_hat and tau - A^# P h.

@@ -27,6 +27,11 @@ struct CombinedDynamics {
   Eigen::VectorXd w;
 };
 
+/// The gravity part of the object's bias h_o, eq. (2): [-m g; 0] (planar [-m g_x, -m g_y, 0]),
+/// the whole of h_o when the object does not rotate. Allocates nothing.
+void objectGravityBias(const SystemModel& system, const ObjectModel& object,
+                       Eigen::Ref<Eigen::VectorXd> h_o_gravity);
+
 /// Object inertia and bias (M_o, h_o) at orientation R and angular velocity (world) of v_o.
 void objectDynamics(const SystemModel& system, const ObjectModel& object,
                     const Eigen::Matrix3d& R_o, const Eigen::Ref<const Eigen::VectorXd>& v_o,

@@ -60,13 +60,25 @@ class Controller {
 
   /// Section II at (q, v): M, h, J_a, J_b, Jdot v, G_oa, G_ob, Gdot_ob, G_o, J_g, M_hat, h_hat,
   /// z_o, v_o, and the projector of eq. (11). Checks sizes and finiteness.
+  /// Same as computeRobotTerms(q, v) followed by the rest of section II.
   void computeTerms(const Eigen::Ref<const Eigen::VectorXd>& q,
                     const Eigen::Ref<const Eigen::VectorXd>& v);
+  /// The Pinocchio part of section II at (q, v) alone: the arms' M, h, J_a, J_b, J, Jdot_i v of
+  /// eq. (1) (workspace().robot). Checks sizes and finiteness. The split point of a step:
+  /// step(q, v, r) is computeRobotTerms(q, v) then stepFromRobotTerms(r).
+  void computeRobotTerms(const Eigen::Ref<const Eigen::VectorXd>& q,
+                         const Eigen::Ref<const Eigen::VectorXd>& v);
+  /// Everything of a step after the Pinocchio terms of the last computeRobotTerms: grasp map
+  /// (2)-(5), grasp Jacobian (7), combined dynamics (8), projector (11), a_des of eq. (21), the
+  /// torque (10) and the forces (12), (2), (16). Returns tau. Throws CallOrderError before a
+  /// computeRobotTerms (or computeTerms). Allocates nothing.
+  const Eigen::VectorXd& stepFromRobotTerms(const ObjectReference& reference);
   /// Eq. (21) at the state of the last computeTerms.
   const Eigen::VectorXd& computeDesiredAcceleration(const ObjectReference& reference);
   /// Eqs. (10), (12), (2), (16) [and (14)-(15) for the contact-force cost] for a_des.
   const Eigen::VectorXd& computeTorque(const Eigen::Ref<const Eigen::VectorXd>& a_des);
-  /// One control step: computeTerms, computeDesiredAcceleration, computeTorque. Returns tau.
+  /// One control step: computeTerms, computeDesiredAcceleration, computeTorque (as
+  /// computeRobotTerms, stepFromRobotTerms). Returns tau.
   const Eigen::VectorXd& step(const Eigen::Ref<const Eigen::VectorXd>& q,
                               const Eigen::Ref<const Eigen::VectorXd>& v,
                               const ObjectReference& reference);
@@ -87,12 +99,16 @@ class Controller {
   void checkReference(const ObjectReference& reference) const;
 
  private:
+  /// Section II after the Pinocchio terms: grasp map, grasp Jacobian, combined dynamics, projector.
+  void computeTermsFromRobotTerms();
+
   std::shared_ptr<const SystemModel> system_;
   ControllerSettings settings_;
   Workspace ws_;
-  Eigen::VectorXd q_, v_;  ///< state of the last computeTerms
+  Eigen::VectorXd q_, v_;  ///< state of the last computeRobotTerms / computeTerms
   Eigen::VectorXd a_des_;
-  bool terms_ready_ = false;
+  bool robot_terms_ready_ = false;  ///< ws_.robot holds the terms at (q_, v_)
+  bool terms_ready_ = false;        ///< all of section II at (q_, v_)
 };
 
 }  // namespace bimanual

@@ -40,6 +40,11 @@ struct GraspMap {
 void leverMap(TaskSpace space, const Eigen::Vector3d& p, Eigen::Ref<Eigen::MatrixXd> G);
 /// The k x k matrix [[0, [p]x], [0, 0]].
 void leverMapRate(TaskSpace space, const Eigen::Vector3d& p, Eigen::Ref<Eigen::MatrixXd> G);
+/// (2k, k) grasp matrix G_o = [G_oa; G_ob], eq. (3), from the lever arms p_oa = p_o - p_a and
+/// p_ob = p_o - p_b (the object's CoM relative to each grasp point, world axes [m]; planar uses
+/// their x, y). Inputs are not checked here. Allocates nothing.
+void graspMatrix(TaskSpace space, const Eigen::Vector3d& p_oa, const Eigen::Vector3d& p_ob,
+                 Eigen::Ref<Eigen::MatrixXd> G_o);
 
 /// Rotation vector log3(R) (angle times axis, angle in [0, pi]).
 Eigen::Vector3d log3(const Eigen::Matrix3d& R);

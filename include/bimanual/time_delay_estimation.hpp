@@ -13,7 +13,9 @@
 /// The caller supplies, at step t, the joint acceleration measured over the previous control
 /// period. From joint encoders: a(t-1) ~ (v(t) - v(t-1)) / dt, the backward difference of the
 /// velocities (filtered velocities if they are noisy); it is the mean acceleration under the
-/// torque held during that period. Until `delay_steps` such measurements have arrived, H = 0.
+/// torque held during that period. Until `delay_steps` such measurements have arrived, H is the
+/// first estimate chosen by ModelFreeSettings::initial_estimate: zero (the paper's choice) or the
+/// rough model's static-hold term.
 
 #include "bimanual/controller.hpp"
 
@@ -23,9 +25,20 @@
 
 namespace bimanual {
 
+/// H before the first delayed estimate of eq. (19) exists (the first `delay_steps` steps).
+enum class InitialEstimate {
+  /// H = 0: tau is the nominal torque of eq. (17), which misses the object's weight (the paper).
+  Zero,
+  /// The rough model's static-hold term of eq. (18) at the current configuration (v = 0, a = 0):
+  /// H_0 = (P S^T)^# P J_b^T G_ob^-T h_bar_o(q, v = 0) = (P S^T)^# P J_ob^T [-m_bar g; 0],
+  /// the torque that the rough object (its mass and assumed CoM) needs against gravity.
+  StaticHold,
+};
+
 struct ModelFreeSettings {
   ControllerSettings controller;  ///< W_tau, gains, rank tolerance (the cost is the torque cost)
   int delay_steps = 1;            ///< L / control period, >= 1
+  InitialEstimate initial_estimate = InitialEstimate::Zero;  ///< H until estimateReady()
 };
 
 /// A rough object for the model-free controller: CoM at the midpoint of the two grasp points at
@@ -52,17 +65,20 @@ class ModelFreeController {
   const Eigen::VectorXd& tau() const { return tau_; }
   /// (2k) predicted contact force [lambda_a; lambda_b], eq. (14).
   const Eigen::VectorXd& lambdaPredicted() const { return lambda_hat_; }
-  /// (nu) the estimate H(t - L) used in the last step, eq. (19).
+  /// (nu) the estimate H(t - L) used in the last step, eq. (19) (before estimateReady(), the
+  /// initial estimate).
   const Eigen::VectorXd& estimate() const { return H_used_; }
   /// True once H comes from measurements (after delay_steps steps).
   bool estimateReady() const { return ready_; }
   const Eigen::VectorXd& aDes() const { return base_.workspace().task.a_des; }
   const Controller& base() const { return base_; }
   int delaySteps() const { return delay_; }
+  InitialEstimate initialEstimate() const { return initial_estimate_; }
 
  private:
   Controller base_;  ///< terms, projector and eq. (21) with the rough object
   int delay_;
+  InitialEstimate initial_estimate_;
   InverseDynamics id_;
   HandJacobianQR hand_qr_;
   Eigen::MatrixXd PM_;      ///< (nv - k, nv) P (M + J_ob^T M_bar_o J_ob)
@@ -76,6 +92,9 @@ class ModelFreeController {
   Eigen::VectorXd H_used_, tau_, tau_nom_, Ah_, lambda_hat_, scratch_nv_, zero_nu_;
   Eigen::MatrixXd Mbar_hat_;  ///< (nv, nv) M + J_ob^T M_bar_o J_ob
   Eigen::MatrixXd MoJob_;     ///< (k, nv)
+  Eigen::VectorXd h_o_gravity_;  ///< (k) [-m_bar g; 0], the rough object's static bias
+  Eigen::VectorXd hold_nv_;      ///< (nv) J_ob^T h_o_gravity_
+  Eigen::VectorXd hold_p_;       ///< (nv - k) P J_ob^T h_o_gravity_
 };
 
 }  // namespace bimanual

@@ -11,6 +11,10 @@
 
 #include <bimanual/bimanual.hpp>
 
+#include <Eigen/SVD>
+
+#include <algorithm>
+#include <cmath>
 #include <optional>
 
 namespace nb = nanobind;
@@ -65,31 +69,105 @@ ObjectReference spatialReference(const CMRef& pose, const CRef& v, const CRef& v
   return ObjectReference::spatial(pose, v, vdot);
 }
 
-/// pose_des as a float64 numpy array: a planar z (3,) or a spatial 4x4 pose.
-ObjectReference anyReference(const SystemModel& s, nb::handle pose, const CRef& v,
-                             const CRef& vdot) {
-  const bool planar = s.taskSpace() == TaskSpace::Planar;
-  const char* expected = planar ? "a planar z = (x, y, theta) of shape (3,)"
-                                : "a 4x4 homogeneous pose of shape (4, 4)";
+/// Any array-like `x` (numpy array of any dtype and layout, nested lists...) as a float64 matrix
+/// (a vector is one column). Throws InvalidArgument naming `name` and saying `expected` when it
+/// cannot be converted or does not have `ndim` dimensions. Sizes and values are the caller's check.
+Mat floatArray(nb::handle x, const char* name, long ndim, const char* expected) {
   nb::object array;
   try {
-    array = nb::module_::import_("numpy").attr("asarray")(pose, "dtype"_a = "float64");
+    array = nb::module_::import_("numpy").attr("asarray")(x, "dtype"_a = "float64");
   } catch (const nb::python_error&) {
-    throw InvalidArgument(std::string("pose_des: expected ") + expected + ", got " +
-                          nb::repr(pose).c_str());
+    throw InvalidArgument(std::string(name) + ": expected " + expected + ", got " +
+                          nb::repr(x).c_str());
   }
-  const std::string shape = nb::repr(array.attr("shape")).c_str();
-  const long ndim = nb::cast<long>(array.attr("ndim"));
-  if (ndim != (planar ? 1 : 2))
-    throw InvalidArgument(std::string("pose_des: expected ") + expected + ", got shape " + shape);
+  if (nb::cast<long>(array.attr("ndim")) != ndim)
+    throw InvalidArgument(std::string(name) + ": expected " + expected + ", got shape " +
+                          nb::repr(array.attr("shape")).c_str());
   // Copy element by element (the array may be of any memory layout).
   const auto n0 = nb::cast<long>(array.attr("shape")[0]);
-  const auto n1 = planar ? 1L : nb::cast<long>(array.attr("shape")[1]);
+  const auto n1 = ndim == 1 ? 1L : nb::cast<long>(array.attr("shape")[1]);
   nb::object flat = array.attr("ravel")("F");
   Mat values(n0, n1);
   for (long i = 0; i < n0 * n1; ++i) values.data()[i] = nb::cast<double>(flat[nb::int_(i)]);
-  if (planar) return planarReference(values.col(0), v, vdot);
-  return spatialReference(values, v, vdot);
+  return values;
+}
+
+/// pose_des as a float64 numpy array: a planar z (3,) or a spatial 4x4 pose.
+ObjectReference anyReference(const SystemModel& s, nb::handle pose, const CRef& v,
+                             const CRef& vdot) {
+  if (s.taskSpace() == TaskSpace::Planar)
+    return planarReference(
+        floatArray(pose, "pose_des", 1, "a planar z = (x, y, theta) of shape (3,)").col(0), v,
+        vdot);
+  return spatialReference(
+      floatArray(pose, "pose_des", 2, "a 4x4 homogeneous pose of shape (4, 4)"), v, vdot);
+}
+
+/// A lever arm p_oi = p_o - p_i of the grasp matrix: a finite 3-vector.
+Eigen::Vector3d leverArm(nb::handle p, const char* name) {
+  const Mat x = floatArray(p, name, 1, "a 3-vector p_o - p_i [m] of shape (3,)");
+  detail::checkVector(x.col(0), 3, name, "3-D lever arm p_o - p_i");
+  return x.col(0);
+}
+
+/// G_o = [G_oa; G_ob], eq. (3), from two lever arms.
+Mat graspMatrixOf(TaskSpace space, nb::handle p_oa, nb::handle p_ob) {
+  const int k = taskDimension(space);
+  Mat G_o(2 * k, k);
+  graspMatrix(space, leverArm(p_oa, "p_oa"), leverArm(p_ob, "p_ob"), G_o);
+  return G_o;
+}
+
+/// Eq. (16) for a given grasp matrix and stacked force, with the checks a real-time step skips.
+std::pair<Vec, Vec> forceSplit(nb::handle G_o_in, nb::handle lambda_in, double rank_tolerance) {
+  if (!(std::isfinite(rank_tolerance) && rank_tolerance > 0 && rank_tolerance < 1))
+    throw InvalidArgument("rank_tolerance: expected a number in (0, 1), got " +
+                          detail::fmt(rank_tolerance));
+  const Mat G_o = floatArray(G_o_in, "G_o", 2, "a grasp matrix [G_oa; G_ob] of shape (2k, k)");
+  const Eigen::Index k = G_o.cols();
+  if (k == 0 || G_o.rows() != 2 * k)
+    throw InvalidArgument("G_o: expected a grasp matrix [G_oa; G_ob] of shape (2k, k), k >= 1, "
+                          "got shape (" + std::to_string(G_o.rows()) + ", " +
+                          std::to_string(k) + ")");
+  detail::checkMatrix(G_o, 2 * k, k, "G_o");
+  const Mat lambda = floatArray(lambda_in, "lambda_c", 1, "a vector of shape (2k,)");
+  detail::checkVector(lambda.col(0), 2 * k, "lambda_c", "2k = rows of G_o");
+  // (G_o^T)^# = G_o (G_o^T G_o)^-1 needs G_o of full column rank k.
+  const Eigen::JacobiSVD<Mat> svd(G_o);
+  const auto& sigma = svd.singularValues();  // descending
+  const double bound = rank_tolerance * std::max(1.0, sigma[0]);
+  if (!(sigma[k - 1] > bound)) {
+    const Eigen::Index rank = (sigma.array() > bound).count();
+    throw InvalidArgument("G_o: expected full column rank k = " + std::to_string(k) +
+                          " (a grasp matrix), got rank " + std::to_string(rank) +
+                          ": smallest singular value " + detail::fmt(sigma[k - 1]) +
+                          " <= rank_tolerance * max(1, largest) = " + detail::fmt(bound));
+  }
+  ForceDecomposition split(static_cast<int>(k));
+  computeForceDecomposition(G_o, lambda.col(0), split);
+  if (!split.lambda_m.allFinite() || !split.lambda_s.allFinite())
+    throw SingularConfiguration("force_split: eq. (16) gave non-finite values; smallest singular "
+                                "value of G_o = " + detail::fmt(sigma[k - 1]));
+  return {split.lambda_m, split.lambda_s};
+}
+
+const char* kInitialEstimateChoices = "'zero', 'static_hold'";
+
+/// initial_estimate given as a name or as an InitialEstimate.
+InitialEstimate initialEstimateOf(nb::handle value) {
+  if (nb::isinstance<InitialEstimate>(value)) return nb::cast<InitialEstimate>(value);
+  if (nb::isinstance<nb::str>(value)) {
+    const std::string name = nb::cast<std::string>(value);
+    if (name == "zero") return InitialEstimate::Zero;
+    if (name == "static_hold") return InitialEstimate::StaticHold;
+  }
+  throw InvalidArgument(std::string("initial_estimate: expected one of ") +
+                        kInitialEstimateChoices + " (or a bimanual InitialEstimate), got " +
+                        nb::repr(value).c_str());
+}
+
+const char* initialEstimateName(InitialEstimate e) {
+  return e == InitialEstimate::StaticHold ? "static_hold" : "zero";
 }
 
 /// Checks the arguments of the reference implementations.
@@ -204,6 +282,13 @@ NB_MODULE(_core, m) {
   nb::enum_<CostKind>(m, "CostKind", "Cost that resolves the torque redundancy.")
       .value("TORQUE", CostKind::Torque, "1/2 tau^T W_tau tau + b_tau^T tau, eq. (13)")
       .value("CONTACT_FORCE", CostKind::ContactForce, "1/2 lambda^T W_lambda lambda, eqs. (14)-(15)");
+  nb::enum_<InitialEstimate>(m, "InitialEstimate",
+                             "H of the model-free controller before its first delayed estimate "
+                             "(eq. 19) exists; by name 'zero' or 'static_hold'.")
+      .value("ZERO", InitialEstimate::Zero, "H = 0: the nominal torque of eq. (17) (the paper)")
+      .value("STATIC_HOLD", InitialEstimate::StaticHold,
+             "the rough model's static-hold term of eq. (18) at the current q, v = 0, a = 0: "
+             "(P S^T)^# P J_ob^T [-m_bar g; 0]");
 
   // --- object ------------------------------------------------------------------------------------
   nb::class_<ObjectModel>(m, "ObjectModel",
@@ -333,6 +418,20 @@ NB_MODULE(_core, m) {
       .def_prop_ro("system", &Controller::system, nb::rv_policy::copy)
       .def("compute_terms", &Controller::computeTerms, "q"_a, "v"_a,
            "Section II at (q, v) and the projector of eq. (11); read them with terms().")
+      .def("compute_robot_terms", &Controller::computeRobotTerms, "q"_a, "v"_a,
+           "The Pinocchio part of section II alone at (q, v): M, h, J_a, J_b, J, Jdot_i v of "
+           "eq. (1) (in terms() until the next step). The split point of a step: step(q, v, ...) "
+           "is compute_robot_terms(q, v) then step_from_robot_terms(...).")
+      .def(
+          "step_from_robot_terms",
+          [](Controller& c, nb::handle pose, const CRef& v_des, const CRef& vdot_des) {
+            return Vec(c.stepFromRobotTerms(anyReference(c.system(), pose, v_des, vdot_des)));
+          },
+          "pose_des"_a, "v_des"_a, "vdot_des"_a,
+          "Everything of step() after the Pinocchio terms of the last compute_robot_terms: grasp "
+          "map (2)-(5), grasp Jacobian (7), combined dynamics (8), projector (11), eq. (21), "
+          "eq. (10), eqs. (12), (2), (16). Returns tau (nu); same arguments as step() without "
+          "q, v. Raises CallOrderError before compute_robot_terms.")
       .def("terms", [](const Controller& c) { return termsDict(c.workspace()); }, kTermsDoc)
       .def(
           "desired_acceleration",
@@ -397,9 +496,11 @@ NB_MODULE(_core, m) {
       .def(
           "__init__",
           [](ModelFreeController* self, const SystemModel& rough_system, int delay_steps,
-             std::optional<Mat> W_tau, nb::handle kp, nb::handle kd, double rank_tolerance) {
+             std::optional<Mat> W_tau, nb::handle kp, nb::handle kd, double rank_tolerance,
+             nb::handle initial_estimate) {
             ModelFreeSettings s;
             s.delay_steps = delay_steps;
+            s.initial_estimate = initialEstimateOf(initial_estimate);
             if (W_tau) s.controller.W_tau = *W_tau;
             s.controller.gains.Kp = gainMatrix(kp, rough_system.k(), "kp");
             s.controller.gains.Kd = gainMatrix(kd, rough_system.k(), "kd");
@@ -408,8 +509,11 @@ NB_MODULE(_core, m) {
           },
           "rough_system"_a, nb::kw_only(), "delay_steps"_a = 1, "W_tau"_a = nb::none(),
           "kp"_a = 100.0, "kd"_a = 20.0, "rank_tolerance"_a = 1e-9,
+          "initial_estimate"_a.none() = "zero",
           "rough_system carries the rough object (rough_object_midway). The delay L is "
-          "delay_steps control periods.")
+          "delay_steps control periods. initial_estimate: H until the first delayed estimate "
+          "exists, 'zero' (default, the paper) or 'static_hold' (the rough model's static-hold "
+          "torque at the current q, (P S^T)^# P J_ob^T [-m_bar g; 0]), or an InitialEstimate.")
       .def(
           "step",
           [](ModelFreeController& c, const CRef& q, const CRef& v, nb::handle pose,
@@ -430,6 +534,11 @@ NB_MODULE(_core, m) {
                    "(nu) H(t - L) used in the last step, eq. (19)")
       .def_prop_ro("estimate_ready", &ModelFreeController::estimateReady)
       .def_prop_ro("delay_steps", &ModelFreeController::delaySteps)
+      .def_prop_ro("initial_estimate",
+                   [](const ModelFreeController& c) {
+                     return std::string(initialEstimateName(c.initialEstimate()));
+                   },
+                   "'zero' or 'static_hold': H before estimate_ready")
       .def("terms", [](const ModelFreeController& c) { return termsDict(c.base().workspace()); },
            "Section II terms with the rough object (see Controller.terms).");
   m.def("rough_object_midway", &roughObjectMidway, "system"_a, "q"_a, "mass"_a,
@@ -477,6 +586,21 @@ NB_MODULE(_core, m) {
       },
       "P"_a, "S"_a, "M_hat"_a, "h_hat"_a, "a"_a, "W"_a, "tau0"_a,
       "Eq. (10) for any projector P through the reference weighted inverse.");
+  // --- equations as functions -------------------------------------------------------------------
+  m.def("grasp_matrix", &graspMatrixOf, "task_space"_a, "p_oa"_a, "p_ob"_a,
+        "Grasp matrix G_o = [G_oa; G_ob] (2k, k) of [Shahbazi] eq. (3), v_i = G_oi v_o, from the "
+        "lever arms p_oa = p_o - p_a and p_ob = p_o - p_b (the object's CoM relative to each grasp "
+        "point, world axes [m], array-likes of shape (3,)). Planar (k = 3): G_oi = [[1, 0, p_y], "
+        "[0, 1, -p_x], [0, 0, 1]] (z ignored); spatial (k = 6): [[I, [p]x], [0, I]]. The same code "
+        "as the controller's terms()['G_o'].");
+  m.def("force_split", &forceSplit, "G_o"_a, "lambda_c"_a, nb::kw_only(),
+        "rank_tolerance"_a = 1e-9,
+        "Motion and squeeze parts of a stacked contact force, [Shahbazi] eq. (16): lambda_m = "
+        "(G_o^T)^# G_o^T lambda_c, lambda_s = lambda_c - lambda_m, (G_o^T)^# = G_o (G_o^T G_o)^-1; "
+        "G_o^T lambda_s = 0. G_o (2k, k), lambda_c (2k,). Returns (lambda_m, lambda_s). Raises "
+        "InvalidArgumentError for a wrong shape, a non-finite value or G_o of rank below k "
+        "(smallest singular value <= rank_tolerance * max(1, largest)).");
+
   m.def(
       "log3",
       [](const CMRef& R) {

@@ -52,6 +52,7 @@ bimanual_add_test(test_inverse_dynamics)    # residuals of eqs. (1), (2), (8), (
 bimanual_add_test(test_contact_force)       # eq. (12)+(2) vs eq. (14)
 bimanual_add_test(test_force_decomposition) # eq. (16): squeeze and motion parts
 bimanual_add_test(test_costs)               # eqs. (13)-(15): optimality of the analytic tau
+bimanual_add_test(test_controller)          # the assembled step and its split after Pinocchio
 bimanual_add_test(test_time_delay_estimation)  # eqs. (17)-(20): model-free controller
 bimanual_add_test(test_errors)              # exceptions and their messages
 

@@ -85,16 +85,52 @@ void checkController(const Case& c, CostKind cost) {
   EXPECT_TRUE(ctl.tau().allFinite());
 }
 
-void checkModelFree(const Case& c, int delay) {
-  SCOPED_TRACE(c.name + ", model-free, delay " + std::to_string(delay));
+// The split route of the benchmark: computeRobotTerms, then stepFromRobotTerms on its own.
+void checkSplitController(const Case& c, CostKind cost) {
+  SCOPED_TRACE(c.name + (cost == CostKind::Torque ? ", torque cost" : ", contact-force cost") +
+               ", split route");
+  ControllerSettings settings;
+  settings.cost = cost;
+  Controller ctl(c.system, settings);
+  const Scenario s1 = makeScenario(c, 1);
+  const Scenario s2 = makeScenario(c, 2);
+  const Eigen::VectorXd q2 = c.q + 1e-3 * s2.v;
+  ctl.computeRobotTerms(s1.q, s1.v);  // warm-up
+  ctl.stepFromRobotTerms(s1.reference);
+  long count_robot = 0, count_rest = 0;
+  for (int i = 0; i < 2; ++i) {
+    const Scenario& sc = i == 0 ? s2 : s1;
+    const Eigen::VectorXd& q = i == 0 ? q2 : s1.q;
+    {
+      AllocationCounter counter;
+      ctl.computeRobotTerms(q, sc.v);
+      count_robot += counter.stop();
+    }
+    {
+      AllocationCounter counter;
+      ctl.stepFromRobotTerms(sc.reference);
+      count_rest += counter.stop();
+    }
+  }
+  EXPECT_EQ(count_robot, 0) << "heap allocations + frees in Controller::computeRobotTerms";
+  EXPECT_EQ(count_rest, 0) << "heap allocations + frees in Controller::stepFromRobotTerms";
+  EXPECT_TRUE(ctl.tau().allFinite());
+}
+
+void checkModelFree(const Case& c, int delay,
+                    InitialEstimate initial_estimate = InitialEstimate::Zero) {
+  SCOPED_TRACE(c.name + ", model-free, delay " + std::to_string(delay) +
+               (initial_estimate == InitialEstimate::Zero ? ", H_0 = 0" : ", static-hold H_0"));
   SystemModel rough = c.system;
   rough.setObject(roughObjectMidway(c.system, c.q, 1.0, Eigen::Vector3d::Constant(0.1)));
   ModelFreeSettings settings;
   settings.delay_steps = delay;
+  settings.initial_estimate = initial_estimate;
   ModelFreeController mf(rough, settings);
   const Scenario sc = makeScenario({c.name, rough, c.q}, 3);
   const Eigen::VectorXd a_measured = Eigen::VectorXd::LinSpaced(c.system.nv(), -0.2, 0.3);
   mf.step(sc.q, sc.v, sc.reference, a_measured);  // warm-up
+  mf.reset();  // the steps below start before the estimate is ready (H_0) and go past it
   long count = 0;
   {
     AllocationCounter counter;
@@ -118,17 +154,34 @@ TEST(Allocations, ControllerStepBaxter) {
   checkController(c, CostKind::ContactForce);
 }
 
+TEST(Allocations, ControllerSplitRoutePlanar) {
+  const Case c = planarPaperCase();
+  checkSplitController(c, CostKind::Torque);
+  checkSplitController(c, CostKind::ContactForce);
+}
+
+TEST(Allocations, ControllerSplitRouteBaxter) {
+  BIMANUAL_REQUIRE_BAXTER();
+  const Case c = baxterCases(0).front();
+  checkSplitController(c, CostKind::Torque);
+  checkSplitController(c, CostKind::ContactForce);
+}
+
 TEST(Allocations, ModelFreeStepPlanar) {
   const Case c = planarPaperCase();
-  checkModelFree(c, 1);
-  checkModelFree(c, 3);
+  for (InitialEstimate e : {InitialEstimate::Zero, InitialEstimate::StaticHold}) {
+    checkModelFree(c, 1, e);
+    checkModelFree(c, 3, e);
+  }
 }
 
 TEST(Allocations, ModelFreeStepBaxter) {
   BIMANUAL_REQUIRE_BAXTER();
   const Case c = baxterCases(0).front();
-  checkModelFree(c, 1);
-  checkModelFree(c, 3);
+  for (InitialEstimate e : {InitialEstimate::Zero, InitialEstimate::StaticHold}) {
+    checkModelFree(c, 1, e);
+    checkModelFree(c, 3, e);
+  }
 }
 
 // The posture task (nv > 2k) is part of the real-time path too.

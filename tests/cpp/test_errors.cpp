@@ -117,6 +117,14 @@ TEST(Errors, CallOrder) {
       [&] { ctl.computeDesiredAcceleration(holdReference(c.system, c.q)); },
       R"(^desired acceleration: call computeTerms\(q, v\) .*first$)",
       "computeDesiredAcceleration before computeTerms");
+  expectThrowMatching<CallOrderError>(
+      [&] { ctl.stepFromRobotTerms(holdReference(c.system, c.q)); },
+      R"(^stepFromRobotTerms: call computeRobotTerms\(q, v\) )"
+      R"(\(Python: compute_robot_terms\) first$)",
+      "stepFromRobotTerms before computeRobotTerms");
+  expectThrowMatching<InvalidArgument>(
+      [&] { ctl.computeRobotTerms(c.q, Eigen::VectorXd::Zero(5)); },
+      R"(^v: expected a vector of size 6 \(model.nv\), got size 5$)", "computeRobotTerms checks v");
 }
 
 // --- weights and gains ---------------------------------------------------------------------------

@@ -78,6 +78,38 @@ void checkGraspMatrixRates(const Case& c, const Eigen::VectorXd& v) {
   expectClose(pdot, fd_pa, fdTolerance(kEps, fd_pa.norm()), "pdot_{o/a}");
 }
 
+// The free function graspMatrix is the G_o of the workspace (the same code, bit for bit), and
+// eq. (3) as the test writes it for arbitrary lever arms.
+void checkGraspMatrixFunction(const Case& c) {
+  SCOPED_TRACE(c.name);
+  const SystemModel& s = c.system;
+  const TaskSpace space = s.taskSpace();
+  const int k = s.k();
+  Workspace ws(s);
+  computeKinematics(s, ws, c.q, consistentVelocity(s, c.q, 3));
+  Eigen::MatrixXd G_o = Eigen::MatrixXd::Constant(2 * k, k, std::nan(""));
+  graspMatrix(space, ws.grasp.p_oa, ws.grasp.p_ob, G_o);
+  expectClose(G_o, ws.grasp.G_o, 0.0, "graspMatrix vs computeGraspMap's G_o");
+  std::mt19937 rng(11);
+  std::normal_distribution<double> n(0.0, 0.4);
+  for (int trial = 0; trial < 3; ++trial) {
+    const Eigen::Vector3d p_oa(n(rng), n(rng), n(rng)), p_ob(n(rng), n(rng), n(rng));
+    graspMatrix(space, p_oa, p_ob, G_o);
+    Eigen::MatrixXd expected(2 * k, k);
+    expected << leverMatrix(space, p_oa), leverMatrix(space, p_ob);
+    expectClose(G_o, expected, 0.0, "G_o = [G_oa; G_ob] of eq. (3)");
+  }
+}
+
+TEST(GraspMap, GraspMatrixFunctionPlanar) {
+  for (const Case& c : planarCases()) checkGraspMatrixFunction(c);
+}
+
+TEST(GraspMap, GraspMatrixFunctionBaxter) {
+  BIMANUAL_REQUIRE_BAXTER();
+  for (const Case& c : baxterCases(1)) checkGraspMatrixFunction(c);
+}
+
 TEST(GraspMap, StructurePlanar) {
   for (const Case& c : planarCases()) checkStructure(c);
 }

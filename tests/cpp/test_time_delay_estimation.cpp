@@ -172,6 +172,113 @@ TEST(TimeDelayEstimation, ForcePredictionUsesArmsDynamicsOnly) {
   expectClose(mf.lambdaPredicted(), lambda, 1e-9, "lambda_hat, eq. (14)");
 }
 
+// --- the first estimate, before delay_steps measurements have arrived ---------------------------
+
+/// A^# P y with A = P S^T and the weight W = I, written densely: A^T (A A^T)^-1 P y.
+Eigen::VectorXd weightedInverseTimesP(const Workspace& ws, const SystemModel& s,
+                                      const Eigen::VectorXd& y) {
+  const Eigen::MatrixXd& P = ws.projector.P;
+  const Eigen::MatrixXd A = P * s.actuation().transpose();
+  return A.transpose() * (A * A.transpose()).ldlt().solve(P * y);
+}
+
+// InitialEstimate::StaticHold with the rough object equal to the true one, at rest (v = 0): the
+// first tau = A^# P (M_hat a_des + h) + A^# P J_ob^T h_o = A^# P (M_hat a_des + h_hat), the
+// full-model torque-cost tau at a = a_des, because h_hat - h = J_ob^T h_o at v = 0 (eq. (8) without
+// Jdot_ob v and without the gyroscopic term). On a static hold, fed the true system's
+// acceleration, it then stays there: no start-up transient.
+void checkStaticHoldStart(const Case& c, bool hold) {
+  SCOPED_TRACE(c.name + (hold ? ", static hold" : ", offset reference at rest"));
+  const SystemModel& s = c.system;
+  const Eigen::VectorXd v0 = Eigen::VectorXd::Zero(s.nv());
+  ModelFreeSettings settings;
+  settings.initial_estimate = InitialEstimate::StaticHold;
+  ModelFreeController mf(s, settings);
+  EXPECT_EQ(mf.initialEstimate(), InitialEstimate::StaticHold);
+  const ObjectReference ref = hold ? holdReference(s, c.q) : offsetReference(s, c.q);
+  Controller full(s);
+  full.computeTerms(c.q, v0);
+  const Workspace& ws = full.workspace();
+  const Eigen::VectorXd H_0 = weightedInverseTimesP(ws, s, ws.dynamics.h_hat - ws.robot.h);
+  EXPECT_GT(H_0.norm(), 1e-2) << "the object's weight needs torque";
+  Eigen::VectorXd a_measured = v0;
+  for (int t = 0; t < (hold ? 5 : 1); ++t) {
+    SCOPED_TRACE("step " + std::to_string(t));
+    mf.step(c.q, v0, ref, a_measured);
+    EXPECT_EQ(mf.estimateReady(), t >= 1);
+    full.computeTorque(mf.aDes());
+    const double scale = std::max(1.0, full.tau().norm());
+    if (t == 0) expectClose(mf.estimate(), H_0, 1e-10 * scale, "H_0 = A^# P (h_hat - h) at v = 0");
+    expectClose(mf.tau(), full.tau(), 1e-10 * scale, "tau vs the full-model tau at a_des");
+    a_measured = solveClosedChain(s, ws, v0, mf.tau()).a;
+  }
+}
+
+TEST(TimeDelayEstimation, StaticHoldStartIsFullModelTorquePlanar) {
+  const Case c = planarPaperCase();  // the printed system has gravity
+  ASSERT_GT(c.system.gravity().norm(), 0.0);
+  checkStaticHoldStart(c, true);
+  checkStaticHoldStart(c, false);
+}
+
+TEST(TimeDelayEstimation, StaticHoldStartIsFullModelTorqueBaxter) {
+  BIMANUAL_REQUIRE_BAXTER();
+  for (const Case& c : baxterCases(1)) {
+    checkStaticHoldStart(c, true);
+    checkStaticHoldStart(c, false);
+  }
+}
+
+// With a rough object, H_0 is the rough model's static-hold term at the current q with v = 0,
+// whatever the current v: A^# P (h_bar_hat(q, 0) - h(q, 0)), from a controller of the rough system
+// at rest. Zero (the default) keeps H = 0 exactly until the estimate is ready; both start from the
+// same nominal torque of eq. (17).
+void checkInitialEstimates(const Case& c, int delay) {
+  SCOPED_TRACE(c.name + ", delay " + std::to_string(delay));
+  SystemModel rough = c.system;
+  rough.setObject(roughObjectMidway(c.system, c.q, 1.0, Eigen::Vector3d::Constant(0.05)));
+  ModelFreeSettings zero_settings, hold_settings;
+  EXPECT_EQ(zero_settings.initial_estimate, InitialEstimate::Zero) << "the default";
+  zero_settings.delay_steps = hold_settings.delay_steps = delay;
+  hold_settings.initial_estimate = InitialEstimate::StaticHold;
+  ModelFreeController zero(rough, zero_settings), hold(rough, hold_settings);
+  Controller rest(rough);
+  for (int t = 0; t < delay; ++t) {
+    SCOPED_TRACE("step " + std::to_string(t));
+    const Scenario sc = makeScenario({c.name, rough, c.q}, 10 + t);  // v != 0
+    const Eigen::VectorXd a_m = Eigen::VectorXd::LinSpaced(rough.nv(), -0.3, 0.2);
+    zero.step(sc.q, sc.v, sc.reference, a_m);
+    hold.step(sc.q, sc.v, sc.reference, a_m);
+    EXPECT_FALSE(zero.estimateReady());
+    EXPECT_TRUE((zero.estimate().array() == 0.0).all()) << "H = 0 exactly";
+    rest.computeTerms(sc.q, Eigen::VectorXd::Zero(rough.nv()));
+    const Workspace& ws = rest.workspace();
+    const Eigen::VectorXd H_0 = weightedInverseTimesP(ws, rough, ws.dynamics.h_hat - ws.robot.h);
+    const double scale = std::max(1.0, hold.tau().norm());
+    expectClose(hold.estimate(), H_0, 1e-10 * scale, "H_0 of the rough model at v = 0");
+    expectClose(hold.tau() - hold.estimate(), zero.tau(), 1e-12 * scale, "the same tau_nom");
+    EXPECT_TRUE(hold.aDes() == zero.aDes());
+  }
+  // From then on both follow eq. (19) with their own torque histories.
+  const Scenario sc = makeScenario({c.name, rough, c.q}, 3);
+  hold.step(sc.q, sc.v, sc.reference, Eigen::VectorXd::Zero(rough.nv()));
+  EXPECT_TRUE(hold.estimateReady());
+  hold.reset();
+  hold.step(sc.q, sc.v, sc.reference, Eigen::VectorXd::Zero(rough.nv()));
+  EXPECT_GT(hold.estimate().norm(), 1e-2) << "after reset() H_0 again";
+}
+
+TEST(TimeDelayEstimation, InitialEstimatesPlanar) {
+  const Case c = planarPaperCase();
+  checkInitialEstimates(c, 1);
+  checkInitialEstimates(c, 3);
+}
+
+TEST(TimeDelayEstimation, InitialEstimatesBaxter) {
+  BIMANUAL_REQUIRE_BAXTER();
+  checkInitialEstimates(baxterCases(0).front(), 2);
+}
+
 TEST(TimeDelayEstimation, DelayMustBeAtLeastOneStep) {
   const SystemModel s = paperPlanarSystem();
   for (int delay : {0, -2}) {
