@@ -5,8 +5,9 @@
     python scripts/update_readme_bench.py results/bench.json [--readme README.md]
 
 Replaces the text between the markers <!-- bench:begin --> and <!-- bench:end --> in the README
-with the machine, the versions and the table of that run (bimanual.bench.readme_section). It
-loads python/bimanual/bench.py by path, so it needs neither the compiled core nor an install.
+with the machine, the versions and the table of that run (bimanual.bench.output.readme_section).
+It loads python/bimanual/bench/output.py by path (that module imports only the standard library
+and numpy), so it needs neither the compiled core nor an install.
 """
 
 from __future__ import annotations
@@ -20,9 +21,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def load_bench():
-    spec = importlib.util.spec_from_file_location("bimanual_bench_module",
-                                                  ROOT / "python" / "bimanual" / "bench.py")
+def load_output():
+    spec = importlib.util.spec_from_file_location(
+        "bimanual_bench_output", ROOT / "python" / "bimanual" / "bench" / "output.py")
     module = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = module  # dataclasses look their module up while it executes
     spec.loader.exec_module(module)
@@ -37,13 +38,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--print", action="store_true",
                         help="print the section instead of writing the README")
     args = parser.parse_args(argv)
-    bench = load_bench()
+    output = load_output()
     doc = json.loads(Path(args.json).read_text())
     if args.print:
-        print(bench.readme_section(doc))
+        print(output.readme_section(doc))
         return 0
     try:
-        bench.update_readme(Path(args.readme), doc)
+        output.update_readme(Path(args.readme), doc)
     except ValueError as e:
         print(f"update_readme_bench: {e}", file=sys.stderr)
         return 1

@@ -109,8 +109,9 @@ def baxter_box_system(
     T_a, T_b = system.hand_poses(q)
     T_o = np.eye(4)
     T_o[:3, 3] = 0.5 * (T_a[:3, 3] + T_b[:3, 3])
-    x, y, z = size
-    inertia = mass / 12.0 * np.diag([y * y + z * z, x * x + z * z, x * x + y * y])
+    import pinocchio
+
+    inertia = pinocchio.Inertia.FromBox(float(mass), *(float(x) for x in size)).inertia
     system.object = ObjectModel.from_poses(mass, inertia, T_o, T_a, T_b)
     system.reference_configuration = q
     return system
@@ -129,6 +130,18 @@ def from_pinocchio(model, frame_a: str, frame_b: str, task_space: TaskSpace,
             f"model: expected a pinocchio.Model, got {type(model).__name__}"
         )
     return SystemModel.from_serialized_robot(model.saveToString(), frame_a, frame_b, task_space, obj)
+
+
+def copy_system(system: SystemModel) -> SystemModel:
+    """An independent copy of a system (robot through Pinocchio's text archive, the object, S,
+    damping, gravity and reference configuration), e.g. to give a controller a rough object."""
+    copy = SystemModel.from_serialized_robot(system.serialized_robot(), system.frame_a,
+                                             system.frame_b, system.task_space, system.object)
+    copy.gravity = np.asarray(system.gravity)
+    copy.damping = np.asarray(system.damping)
+    copy.actuation = np.asarray(system.actuation)
+    copy.reference_configuration = np.asarray(system.reference_configuration)
+    return copy
 
 
 def to_pinocchio(system: SystemModel):

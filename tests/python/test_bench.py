@@ -2,8 +2,8 @@
 with the analytic controller's, the JSON keeps its schema, the README section is generated from
 it. Speed is not tested (a shared CI machine cannot promise it).
 
-The end-to-end test builds the C++ benchmark binary in the user's cache folder when the sources
-are there (the first build of the core takes minutes; later runs reuse it)."""
+The end-to-end test runs the C++ benchmark binary that is installed with the package
+(bimanual/bin/bimanual_bench); without it, the C++ rows are skipped and the test checks why."""
 
 from __future__ import annotations
 
@@ -15,7 +15,8 @@ import sys
 import numpy as np
 import pytest
 
-from bimanual import Controller, bench
+from bimanual import Controller
+from bimanual.bench import methods, output, runner, workloads
 
 #: Keys every row carries (issue 5's schema); more may be added, none renamed.
 ROW_KEYS = {"robot", "n", "k", "method", "cost", "median_us", "p10_us", "p90_us", "solve_us",
@@ -26,7 +27,7 @@ VERSION_KEYS = {"bimanual", "pin", "proxsuite", "numpy", "compiler"}
 
 @pytest.fixture(scope="module")
 def planar_workload():
-    return bench.make_workload("planar", 12)
+    return workloads.make_workload("planar", 12)
 
 
 def test_states_are_distinct_and_constraint_consistent(planar_workload):
@@ -45,16 +46,16 @@ def test_states_are_distinct_and_constraint_consistent(planar_workload):
 
 
 @pytest.mark.parametrize("name", ["planar", "baxter", "talos", "spatial_chain_6"])
-def test_numpy_qp_pipeline_matches_the_controller(name):
-    """The Python QP rows rebuild the terms with Pinocchio's Python API and eq. (21) in numpy:
-    their a_des equals the controller's, and the QP's equality rows hold at its (a_des, tau,
-    lambda) - two routes to one set of equations."""
-    w = bench.make_workload(name, 3)
-    ctrl = Controller(w.system, kp=bench.KP, kd=bench.KD)
-    qp = bench.PythonQp(w, "torque")
-    for s in w.states:
+def test_python_qp_rows_hold_at_the_controllers_solution(name):
+    """The Python QP rows assemble the QP from the library's terms: its a = a_des rows carry the
+    controller's eq. (21), and its dynamics and object rows hold at the controller's (a_des, tau,
+    lambda), whose tau the QP's optimum must then reproduce."""
+    w = workloads.make_workload(name, 3)
+    ctrl = Controller(w.system, kp=workloads.KP, kd=workloads.KD)
+    qp = methods.PythonQp(w, "torque")
+    for i, s in enumerate(w.states):
         tau = ctrl.step(s.q, s.v, w.pose_argument(s), s.v_des, s.vdot_des)
-        qp.update(s, qp.terms(s.q, s.v))
+        qp.assemble(i, s)
         a_des = qp.b[w.n + w.k:]
         np.testing.assert_allclose(a_des, ctrl.a_des, atol=1e-8, err_msg="a_des, eq. (21)")
         x = np.concatenate([ctrl.a_des, tau, ctrl.lambda_c])
@@ -63,22 +64,22 @@ def test_numpy_qp_pipeline_matches_the_controller(name):
 
 
 def test_talos_workload_sizes():
-    s = bench.talos_box_system()
+    s = workloads.talos_box_system()
     assert (s.nv, s.k) == (16, 6)
     assert s.frame_a == "gripper_right_base_link" and s.frame_b == "gripper_left_base_link"
 
 
 def test_python_rows_run_and_agree():
-    doc = bench._strip(bench.run_benchmark(robots=("planar", "baxter"), n_states=6, repeats=1,
-                                           scaling=False, use_cpp=False))
+    doc = output.json_safe(runner.run_benchmark(robots=("planar", "baxter"), n_states=6,
+                                                repeats=1, scaling=False, use_cpp=False))
     rows = doc["rows"]
     assert MACHINE_KEYS <= set(doc["machine"]) and {"bimanual", "pin", "numpy"} <= set(doc["versions"])
-    methods = {(r["robot"], r["method"], r["cost"]) for r in rows}
+    timed = {(r["robot"], r["method"], r["cost"]) for r in rows}
     for robot in ("planar", "baxter"):
         for cost in ("torque", "contact_force"):
-            assert (robot, "bimanual_python", cost) in methods
-            assert (robot, "proxsuite_python", cost) in methods
-        assert (robot, "tsid_python", None) in methods  # measured, or skipped with a reason
+            assert (robot, "bimanual_python", cost) in timed
+            assert (robot, "proxsuite_python", cost) in timed
+        assert (robot, "tsid_python", None) in timed  # measured, or skipped with a reason
     for r in rows:
         assert ROW_KEYS <= set(r), f"row keys: {sorted(set(r))}"
         if r.get("skipped"):
@@ -88,17 +89,17 @@ def test_python_rows_run_and_agree():
         if r["method"] in ("bimanual_python", "proxsuite_python"):
             assert r["tau_agrees"] is True, r
     assert any(s["method"] == "*_cpp" for s in doc["skipped"]), "C++ rows off: said so"
-    text = bench.format_table(doc)
+    text = output.format_table(doc)
     assert "bimanual_python" in text and "machine:" in text and "versions:" in text
 
 
 def test_tau_check_tolerance():
     ref = np.array([[10.0, -20.0], [0.1, 0.2]])
-    assert bench._tau_check(ref + 5e-7, ref)[0] is True
-    assert bench._tau_check(ref + [[1e-5, 0], [0, 0]], ref)[0] is True  # 1e-5 / 20: scaled
-    assert bench._tau_check(ref + [[0, 0], [2e-6, 0]], ref)[0] is False  # scale max(1, 0.2) = 1
-    assert bench._tau_check(ref * np.nan, ref)[0] is False
-    assert bench._tau_check(None, ref) == (None, None)
+    assert runner.tau_check(ref + 5e-7, ref)[0] is True
+    assert runner.tau_check(ref + [[1e-5, 0], [0, 0]], ref)[0] is True  # 1e-5 / 20: scaled
+    assert runner.tau_check(ref + [[0, 0], [2e-6, 0]], ref)[0] is False  # scale max(1, 0.2) = 1
+    assert runner.tau_check(ref * np.nan, ref)[0] is False
+    assert runner.tau_check(None, ref) == (None, None)
 
 
 def _sample_doc():
@@ -115,19 +116,19 @@ def _sample_doc():
 
 def test_readme_section_between_markers(tmp_path):
     readme = tmp_path / "README.md"
-    readme.write_text(f"# title\n\nbefore\n{bench.BEGIN_MARKER}\nold table\n{bench.END_MARKER}\nafter\n")
-    bench.update_readme(readme, _sample_doc())
+    readme.write_text(f"# title\n\nbefore\n{output.BEGIN_MARKER}\nold table\n{output.END_MARKER}\nafter\n")
+    output.update_readme(readme, _sample_doc())
     text = readme.read_text()
     assert "old table" not in text
-    assert text.startswith("# title\n\nbefore\n" + bench.BEGIN_MARKER)
-    assert text.endswith(bench.END_MARKER + "\nafter\n")
+    assert text.startswith("# title\n\nbefore\n" + output.BEGIN_MARKER)
+    assert text.endswith(output.END_MARKER + "\nafter\n")
     assert "Test CPU" in text and "pin 4.1.0" in text
     assert "| planar (n=6, k=3) | **bimanual, C++** | 4.0 |" in text
     assert "16.0 (4.00x)" in text
     assert "TSID: not measured (TSID is not configured)" in text
     readme.write_text("no markers here\n")
     with pytest.raises(ValueError, match="bench:begin"):
-        bench.update_readme(readme, _sample_doc())
+        output.update_readme(readme, _sample_doc())
 
 
 def test_update_readme_script(tmp_path):
@@ -139,7 +140,7 @@ def test_update_readme_script(tmp_path):
     doc_path = tmp_path / "bench.json"
     doc_path.write_text(json.dumps(_sample_doc()))
     readme = tmp_path / "README.md"
-    readme.write_text(f"{bench.BEGIN_MARKER}\n{bench.END_MARKER}\n")
+    readme.write_text(f"{output.BEGIN_MARKER}\n{output.END_MARKER}\n")
     proc = subprocess.run([sys.executable, str(script), str(doc_path), "--readme", str(readme)],
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr
@@ -148,8 +149,8 @@ def test_update_readme_script(tmp_path):
 
 def test_bench_fast_end_to_end(tmp_path):
     """`python -m bimanual.bench --fast --json FILE`: exit code 0 (every compared tau agrees), the
-    JSON holds every row; with the C++ binary (installed with the package, or built from the
-    sources), the C++ rows are there and ours allocates nothing."""
+    JSON holds every row; with the C++ binary installed with the package, the C++ rows are there
+    and ours allocates nothing."""
     out = tmp_path / "bench.json"
     proc = subprocess.run(
         [sys.executable, "-m", "bimanual.bench", "--fast", "--json", str(out),
@@ -181,27 +182,62 @@ def test_bench_fast_end_to_end(tmp_path):
     assert (tmp_path / "bench_scaling.png").stat().st_size > 1000
 
 
-def test_without_sources_times_the_python_rows_and_says_why(monkeypatch):
-    """Without the benchmark binary and without the C++ sources to build it, the bench says so
-    and times the Python rows."""
-    monkeypatch.setattr(bench, "source_dir", lambda: None)
-    monkeypatch.setattr(bench, "installed_binary", lambda: None)
-    monkeypatch.delenv("BIMANUAL_BENCH_BINARY", raising=False)
-    doc = bench._strip(bench.run_benchmark(robots=("planar",), n_states=3, repeats=1))
+def test_without_the_binary_times_the_python_rows_and_says_why(monkeypatch):
+    """Without the benchmark binary (a package installed without it), the bench says to reinstall
+    the package and times the Python rows; a --binary that is not there is said as such."""
+    monkeypatch.setattr(runner, "installed_binary", lambda: None)
+    doc = output.json_safe(runner.run_benchmark(robots=("planar",), n_states=3, repeats=1))
     reasons = [s["reason"] for s in doc["skipped"] if s["method"] == "*_cpp"]
-    assert reasons and "sources are not available" in reasons[0]
+    assert reasons and "reinstall the package" in reasons[0]
+    assert doc["conditions"]["cpp_binary"] is None
     assert any(s["method"] == "scaling" for s in doc["skipped"])
     assert {r["language"] for r in doc["rows"]} == {"python"}
     assert all(r["ratio_to_bimanual_cpp"] is None for r in doc["rows"])
-    assert "sources are not available" in bench.format_table(doc)
+    assert "reinstall the package" in output.format_table(doc)
+    path, message = runner.find_binary("/nonexistent/bimanual_bench")
+    assert path is None and "--binary /nonexistent/bimanual_bench: not an executable" in message
 
 
 def test_the_installed_package_ships_the_benchmark_binary():
     """`pip install .` builds bimanual/bin/bimanual_bench: `bimanual bench` needs no build."""
-    if Path(bench.__file__).resolve().parents[1].name == "python":
-        pytest.skip("an editable install from the sources builds the binary on demand instead")
-    binary = bench.installed_binary()
+    binary = runner.installed_binary()
+    if binary is None and Path(runner.__file__).resolve().parents[2].name == "python":
+        pytest.skip("run from the source tree without a build's bimanual/bin/")
     assert binary is not None, "bimanual/bin/bimanual_bench is missing from the installed package"
     proc = subprocess.run([str(binary), "--help"], capture_output=True, text=True, timeout=60)
     assert proc.returncode in (0, 1, 2), proc.stderr  # it runs: its libraries are found
     assert "error while loading shared libraries" not in proc.stderr
+
+
+def test_the_tsid_worker_is_a_plain_script():
+    """The TSID worker runs in TSID's environment, where bimanual cannot be imported: a script
+    file whose top-level imports are the standard library and numpy (-I: no PYTHONPATH)."""
+    import ast
+
+    tree = ast.parse(methods.TSID_WORKER.read_text())
+    top = set()
+    for node in tree.body:
+        if isinstance(node, ast.Import):
+            top |= {alias.name.split(".")[0] for alias in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            top.add((node.module or "").split(".")[0])
+    assert top <= set(sys.stdlib_module_names) | {"numpy"}, top
+    proc = subprocess.run([sys.executable, "-I", str(methods.TSID_WORKER)], capture_output=True,
+                          text=True, timeout=60)
+    assert proc.returncode != 0 and "usage:" in proc.stderr, proc.stderr
+
+
+def test_the_bench_arguments_are_parsed_by_the_cli(capsys):
+    """`bimanual bench` and `python -m bimanual.bench` share cli.py's parser."""
+    from bimanual import cli
+
+    with pytest.raises(SystemExit) as exit_:
+        cli.main(["bench", "--help"])
+    assert exit_.value.code == 0
+    text = capsys.readouterr().out
+    for flag in ("--json", "--fast", "--repeats", "--states", "--robots", "--no-scaling", "--plot",
+                 "--no-cpp", "--binary", "--jobs", "--tsid-python", "--setup-tsid"):
+        assert flag in text, flag
+    proc = subprocess.run([sys.executable, "-m", "bimanual.bench", "--help"], capture_output=True,
+                          text=True, timeout=60)
+    assert proc.returncode == 0 and "--setup-tsid" in proc.stdout, proc.stderr

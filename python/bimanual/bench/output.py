@@ -1,0 +1,250 @@
+"""The bench's output: the table, the README section, the scaling plot and the JSON.
+
+Each row reports the whole step (median, p10, p90 over every step of every repeat), the part
+after the shared Pinocchio terms (``solve_us``), heap allocations per step (C++ only), whether
+tau agrees with bimanual_cpp on every state (max |dtau| / max(1, |tau|) <= TAU_TOLERANCE), and
+the ratios to bimanual_cpp. ``--json FILE`` writes it all; the JSON schema (issue 5) only ever
+gains keys. Rows whose cost does not apply (the Pinocchio terms, TSID) have ``"cost": null`` and
+are compared with the torque-cost step; a value that was not measured is ``null``.
+
+This module imports only the standard library and numpy (matplotlib when it plots):
+scripts/update_readme_bench.py loads it by path, without the compiled core or an install.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+#: A tau agrees with bimanual_cpp's when max |dtau| / max(1, max |tau|) <= this on every state.
+TAU_TOLERANCE = 1e-6
+BEGIN_MARKER = "<!-- bench:begin -->"
+END_MARKER = "<!-- bench:end -->"
+
+
+def _fmt(x, digits: int = 1) -> str:
+    if x is None:
+        return "-"
+    if isinstance(x, bool):
+        return "yes" if x else "NO"
+    if abs(x) >= 100:
+        return f"{x:.0f}"
+    return f"{x:.{digits}f}"
+
+
+def _ratio(x) -> str:
+    return "-" if x is None else f"{x:.2f}x" if x < 10 else f"{x:.0f}x"
+
+
+def format_table(doc: dict) -> str:
+    m, v = doc["machine"], doc["versions"]
+    lines = [
+        f"machine: {m['cpu']}, {m['cores']} cores, {m['os']}, Python {m['python']}"
+        + (f", load average at start {m['load_average_at_start']}"
+           if m.get("load_average_at_start") else ""),
+        "versions: " + ", ".join(f"{k} {val}" for k, val in v.items() if val),
+        "",
+    ]
+    head = ("robot", "n", "k", "method", "cost", "median us", "p10", "p90", "solve us",
+            "allocs", "tau ok", "x ours", "x solve")
+    table = [head]
+    for r in doc["rows"]:
+        if r.get("skipped"):
+            table.append((r["robot"], str(r["n"]), str(r["k"]), r["method"], r["cost"] or "-",
+                          "skipped", "", "", "", "", "", "", ""))
+            continue
+        tau_ok = r.get("tau_agrees")
+        if r["method"] == "tsid_python":
+            tau_ok_s = "n/a"
+        else:
+            tau_ok_s = _fmt(tau_ok) if tau_ok is not None else "-"
+        allocs = r.get("allocations_per_step")
+        table.append((r["robot"], str(r["n"]), str(r["k"]), r["method"], r["cost"] or "-",
+                      _fmt(r["median_us"]), _fmt(r["p10_us"]), _fmt(r["p90_us"]),
+                      _fmt(r.get("solve_us")), "-" if allocs is None else f"{allocs:g}",
+                      tau_ok_s, _ratio(r.get("ratio_to_bimanual_cpp")),
+                      _ratio(r.get("solve_ratio_to_bimanual_cpp"))))
+    widths = [max(len(row[i]) for row in table) for i in range(len(head))]
+    for j, row in enumerate(table):
+        lines.append("  ".join(c.ljust(widths[i]) if i < 5 else c.rjust(widths[i])
+                               for i, c in enumerate(row)).rstrip())
+        if j == 0:
+            lines.append("  ".join("-" * wd for wd in widths))
+    skipped = [r for r in doc["rows"] if r.get("skipped")]
+    seen = set()
+    for r in skipped:
+        if r["skipped"] not in seen:
+            seen.add(r["skipped"])
+            lines.append(f"skipped {r['method']} ({r['robot']}): {r['skipped']}")
+    for s in doc.get("skipped", []):
+        if s["reason"] not in seen and s["method"] != "tsid_python":
+            seen.add(s["reason"])
+            lines.append(f"skipped {s['method']}: {s['reason']}")
+    lines.append("")
+    lines.append(
+        "median/p10/p90: whole control step (q, v, reference) -> tau, Pinocchio terms included "
+        "[us]; solve: after the shared terms; allocs: heap allocations per step; tau ok: tau "
+        f"agrees with bimanual_cpp to {TAU_TOLERANCE:g} on every state; x ours: ratio to "
+        "bimanual_cpp with the same cost (torque for rows without a cost).")
+    tsid = [r for r in doc["rows"] if r["method"] == "tsid_python" and not r.get("skipped")]
+    if tsid:
+        lines.append("tsid_python solves a comparable-size problem (both hands as rigid contacts "
+                     "with the world, no object), not the same one: its tau is not compared.")
+    return "\n".join(lines)
+
+
+README_METHODS = {
+    "pinocchio_terms_cpp": "Pinocchio terms alone (C++)",
+    "bimanual_cpp": "**bimanual, C++**",
+    "bimanual_python": "bimanual, one Python call",
+    "kkt_cpp": "dense KKT in (q̈, τ, λ) (Eigen LU, C++)",
+    "kkt_reduced_cpp": "dense KKT in (τ, λ), q̈ = q̈_des (C++)",
+    "proxsuite_cpp": "ProxSuite dense QP, warm-started (C++)",
+    "pinocchio_terms_python": "Pinocchio terms alone (Python)",
+    "proxsuite_python": "ProxSuite dense QP (Python)",
+    "tsid_python": "TSID, two hand contacts (Python)†",
+}
+
+
+def readme_section(doc: dict) -> str:
+    """Markdown for the README between the bench markers: machine, versions, one table."""
+    m, v = doc["machine"], doc["versions"]
+    bad = [r for r in doc["rows"] if r.get("tau_agrees") is False]
+    agreement = (f"Every τ compared agrees with bimanual C++'s to {TAU_TOLERANCE:g} on every state."
+                 if not bad else "τ DISAGREES for " + ", ".join(
+                     f"{r['robot']}/{r['method']}/{r['cost']}" for r in bad) + ".")
+    shown = ("bimanual", "pin", "proxsuite", "numpy", "compiler", "eigen", "tsid", "qpsolvers")
+    load = m.get("load_average_at_start")
+    out = [
+        f"Measured by `bimanual bench --json` on {m['cpu']} ({m['cores']} cores), {m['os']}"
+        + (f", load average {load[0]:g} at the start" if load else "") + "; "
+        + ", ".join(f"{k} {v[k]}" for k in shown if v.get(k)) + ".",
+        "Median time of one control step, from the state (q, v, object reference) to τ with the "
+        "Pinocchio terms included, in µs, and in brackets its ratio to bimanual C++ with the same "
+        "cost (rows without a cost: to the torque-cost step); \"solve\" is the part after the "
+        "shared Pinocchio terms. " + agreement,
+        "",
+        "| robot | method | torque cost: step | solve | contact-force cost: step | solve | τ agrees |",
+        "| --- | --- | ---: | ---: | ---: | ---: | :---: |",
+    ]
+    by_key: dict = {}
+    order: list = []
+    for r in doc["rows"]:
+        key = (r["robot"], r["n"], r["k"], r["method"])
+        if key not in by_key:
+            by_key[key] = {}
+            order.append(key)
+        by_key[key][r["cost"]] = r
+
+    def cell(r, field_name, ratio_name):
+        if r is None or r.get("skipped") or r.get(field_name) is None:
+            return "–"
+        s = _fmt(r[field_name])
+        if r.get(ratio_name) is not None and r["method"] != "bimanual_cpp":
+            s += f" ({_ratio(r[ratio_name])})"
+        return s
+
+    def method_name(method: str) -> str:
+        if method in README_METHODS:
+            return README_METHODS[method]
+        if method.endswith("_python"):  # a qpsolvers back-end
+            return f"{method[:-len('_python')]} via qpsolvers (Python)"
+        return method
+
+    for robot, n, k, method in order:
+        costs = by_key[(robot, n, k, method)]
+        if all(r.get("skipped") for r in costs.values()):
+            continue
+        t = costs.get("torque") or costs.get(None)
+        c = costs.get("contact_force")
+        agrees = [r.get("tau_agrees") for r in costs.values() if r.get("tau_agrees") is not None]
+        ok = "n/a" if method == "tsid_python" else (
+            "–" if not agrees else "yes" if all(agrees) else "**no**")
+        out.append(f"| {robot} (n={n}, k={k}) | {method_name(method)} | "
+                   f"{cell(t, 'median_us', 'ratio_to_bimanual_cpp')} | "
+                   f"{cell(t, 'solve_us', 'solve_ratio_to_bimanual_cpp')} | "
+                   f"{cell(c, 'median_us', 'ratio_to_bimanual_cpp')} | "
+                   f"{cell(c, 'solve_us', 'solve_ratio_to_bimanual_cpp')} | {ok} |")
+    out.append("")
+    allocs = sorted({r["allocations_per_step"] for r in doc["rows"]
+                     if r["method"] == "bimanual_cpp" and r.get("allocations_per_step") is not None})
+    if allocs:
+        out.append(f"Heap allocations per step of bimanual C++: {', '.join(f'{a:g}' for a in allocs)}.")
+    tsid = [r for r in doc["rows"] if r["method"] == "tsid_python"]
+    if any(not r.get("skipped") for r in tsid):
+        out.append("† TSID cannot hold a free object: it solves a comparable-size problem (both "
+                   "hands as rigid contacts with the world, a posture task tracking the same q̈), "
+                   "not the same one, so its τ is not compared; its terms are its own.")
+    elif tsid:
+        out.append(f"TSID: not measured ({tsid[0]['skipped']}).")
+    out.append("")
+    out.append("![Cost of one step against the number of joints](docs/figures/bench_scaling.png)")
+    return "\n".join(out)
+
+
+def update_readme(readme: Path, doc: dict) -> None:
+    """Replaces the text between BEGIN_MARKER and END_MARKER in `readme` by readme_section."""
+    text = Path(readme).read_text()
+    i, j = text.find(BEGIN_MARKER), text.find(END_MARKER)
+    if i < 0 or j < 0 or j < i:
+        raise ValueError(f"{readme}: expected the markers {BEGIN_MARKER} ... {END_MARKER}")
+    new = text[: i + len(BEGIN_MARKER)] + "\n" + readme_section(doc) + "\n" + text[j:]
+    Path(readme).write_text(new)
+
+
+def plot_scaling(doc: dict, path: Path) -> Path | None:
+    rows = [r for r in doc.get("scaling", []) if r.get("median_us") is not None]
+    if not rows:
+        return None
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    series = [
+        ("bimanual_cpp", "torque", "bimanual C++, torque cost", "C0", "-"),
+        ("bimanual_cpp", "contact_force", "bimanual C++, contact-force cost", "C0", "--"),
+        ("bimanual_python", "torque", "bimanual, Python call", "C0", ":"),
+        ("pinocchio_terms_cpp", None, "Pinocchio terms alone", "k", "-"),
+        ("kkt_reduced_cpp", "torque", "dense KKT in (τ, λ)", "C2", "-"),
+        ("kkt_cpp", "torque", "dense KKT in (q̈, τ, λ)", "C1", "-"),
+        ("proxsuite_cpp", "torque", "ProxSuite dense QP (warm)", "C3", "-"),
+    ]
+    fams = [("planar_chain", "two planar arms (k = 3)"), ("spatial_chain", "two spatial arms (k = 6)")]
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.8), sharey=True)
+    for ax, (fam, title) in zip(axes, fams):
+        for method, cost, label, color, style in series:
+            pts = sorted((r["n"], r["median_us"], r["p10_us"], r["p90_us"]) for r in rows
+                         if r.get("family") == fam and r["method"] == method and r["cost"] == cost)
+            if not pts:
+                continue
+            n, med, lo, hi = (np.array(x) for x in zip(*pts))
+            ax.plot(n, med, style, color=color, marker="o", ms=3, label=label)
+            ax.fill_between(n, lo, hi, color=color, alpha=0.15, lw=0)
+        ax.set_yscale("log")
+        ax.set_xlabel("degrees of freedom n")
+        ax.set_title(title)
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].set_ylabel("one control step [µs] (median, p10–p90)")
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=8, frameon=False)
+    m = doc["machine"]
+    fig.suptitle(f"Per-step cost against the number of joints (q, v, reference → τ, terms "
+                 f"included) — {m['cpu']}, {m['cores']} cores", fontsize=10)
+    fig.tight_layout(rect=(0, 0.1, 1, 1))
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Path(path)
+
+
+def json_safe(doc: dict) -> dict:
+    """JSON-safe copy (numpy arrays to lists, numpy scalars to floats)."""
+    return json.loads(json.dumps(doc, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o)))
+
+
+def write_json(doc: dict, path: Path) -> None:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(doc, indent=1) + "\n")

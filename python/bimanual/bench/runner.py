@@ -1,0 +1,392 @@
+"""The run: the C++ benchmark binary, the Python methods, the scaling study, the JSON document.
+
+The C++ rows come from bench/bimanual_bench, which ``pip install .`` builds and installs with the
+package as bimanual/bin/bimanual_bench (CMake option BIMANUAL_BUILD_BENCHMARKS); without it the
+C++ rows and the scaling study are skipped, and the table says why. Its methods, each timed per
+control step from the same (q, v, reference) to tau as the Python ones:
+
+    pinocchio_terms_cpp             M, h, hand Jacobians and Jdot v alone: the unavoidable cost
+    bimanual_cpp                    the library's Controller step
+    kkt_cpp                         the QP in (a, tau, lambda), one dense KKT solve (Eigen LU)
+    kkt_reduced_cpp                 the same with a = a_des substituted: (tau, lambda)
+    proxsuite_cpp                   the (a, tau, lambda) QP with ProxSuite's dense solver,
+                                    warm-started from the previous step
+
+The QP is the one of :mod:`bimanual.bench.methods`. The scaling study times the C++ methods and
+bimanual's Python call on two serial arms of growing length (:func:`workloads.chain_system`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.metadata as md
+import json
+import math
+import os
+import platform
+import subprocess
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+import bimanual
+from bimanual.bench import methods, output
+from bimanual.bench.output import TAU_TOLERANCE
+from bimanual.bench.workloads import (
+    CONTROL_PERIOD, KD, KP, ROBOTS, Workload, log, make_workload, write_workload)
+
+#: Arm lengths (links per arm) of the scaling study.
+SCALING_PLANAR = (3, 4, 5, 6, 8, 10, 12, 14, 16, 18, 20)
+SCALING_SPATIAL = (6, 7, 8, 10, 12, 14, 16, 18, 20)
+MISSING_BINARY = (
+    "the C++ benchmark binary bimanual/bin/bimanual_bench is not installed (`pip install .` "
+    "builds it with the package, CMake option BIMANUAL_BUILD_BENCHMARKS=ON): reinstall the "
+    "package, or give --binary PATH; timing the Python rows only")
+
+
+def installed_binary() -> Path | None:
+    """The benchmark binary that `pip install .` installs with the extension, if present."""
+    candidate = Path(__file__).resolve().parents[1] / "bin" / "bimanual_bench"
+    return candidate if candidate.is_file() and os.access(candidate, os.X_OK) else None
+
+
+def find_binary(binary: str | None) -> tuple[Path | None, str]:
+    """(the binary to run or None, what was found) for --binary PATH or the installed one."""
+    if binary:
+        path = Path(binary)
+        if path.is_file() and os.access(path, os.X_OK):
+            return path, f"C++ benchmark {path} (given)"
+        return None, f"--binary {binary}: not an executable file; timing the Python rows only"
+    path = installed_binary()
+    if path is None:
+        return None, MISSING_BINARY
+    return path, f"C++ benchmark {path} (installed with the package)"
+
+
+def run_binary(binary: Path, workloads: list[Workload], folder: Path, repeats: int,
+               methods: list[str] | None = None) -> dict:
+    """Runs the C++ binary on the workloads; returns its JSON with tau arrays attached."""
+    paths = [write_workload(w, folder) for w in workloads]
+    out = folder / f"cpp_{workloads[0].name}.json"
+    cmd = [str(binary), "--out", str(out), "--tau-dir", str(folder), "--repeats", str(repeats)]
+    for p in paths:
+        cmd += ["--workload", str(p)]
+    if methods:
+        cmd += ["--methods", ",".join(methods)]
+    r = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    if r.returncode != 0:
+        raise RuntimeError(f"bimanual_bench failed ({r.returncode}): {r.stderr.strip()}")
+    result = json.loads(out.read_text())
+    for w in result["workloads"]:
+        for cost in ("torque", "contact_force"):
+            f = folder / f"{w['name']}_{cost}.txt"
+            if f.is_file():
+                w.setdefault("tau", {})[cost] = np.loadtxt(f, ndmin=2)
+    return result
+
+
+def machine_info() -> dict:
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    info = {"cpu": cpu, "cores": os.cpu_count(), "os": platform.platform(),
+            "python": platform.python_version()}
+    try:
+        info["load_average_at_start"] = [round(x, 2) for x in os.getloadavg()]
+    except OSError:
+        pass
+    return info
+
+
+def _versions(cpp: dict | None, rows: list[dict], qp_backend: str | None) -> dict:
+    v = {"bimanual": bimanual.__version__}
+    for dist in ("pin", "proxsuite", "numpy", "qpsolvers"):
+        try:
+            v[dist] = md.version(dist)
+        except md.PackageNotFoundError:
+            v[dist] = None
+    v["compiler"] = cpp.get("compiler") if cpp else None
+    v["eigen"] = cpp.get("eigen") if cpp else None
+    v["pinocchio_cpp"] = cpp.get("pinocchio") if cpp else None
+    v["proxsuite_cpp"] = cpp.get("proxsuite") if cpp else None
+    for r in rows:
+        if r["method"] == "tsid_python" and r.get("tsid_version"):
+            v["tsid"] = r["tsid_version"]
+            v["tsid_pin"] = r["tsid_pin_version"]
+    if qp_backend:
+        try:
+            v[qp_backend] = md.version(qp_backend)
+        except md.PackageNotFoundError:
+            pass
+    return v
+
+
+def tau_check(tau, ref) -> tuple[bool | None, float | None]:
+    """(every state agrees to TAU_TOLERANCE, max |tau - ref|); (None, None) if either is None."""
+    if tau is None or ref is None:
+        return None, None
+    tau, ref = np.asarray(tau), np.asarray(ref)
+    if tau.shape != ref.shape or not np.all(np.isfinite(tau)):
+        return False, None
+    diff = np.max(np.abs(tau - ref), axis=1)
+    scale = np.maximum(1.0, np.max(np.abs(ref), axis=1))
+    return bool(np.all(diff / scale <= TAU_TOLERANCE)), float(np.max(diff))
+
+
+def _row(w: Workload, method: str, cost: str | None, m: dict | None, language: str,
+         skipped: str | None = None) -> dict:
+    row = {"robot": w.name, "n": w.n, "k": w.k, "method": method, "cost": cost,
+           "median_us": None, "p10_us": None, "p90_us": None, "solve_us": None,
+           "allocations_per_step": None, "tau_agrees": None, "ratio_to_bimanual_cpp": None,
+           "solve_ratio_to_bimanual_cpp": None, "language": language}
+    if skipped:
+        row["skipped"] = skipped
+        return row
+    for key, value in m.items():
+        if key not in ("tau", "method", "cost", "solve_p10_us", "solve_p90_us", "allocations",
+                       "steps"):
+            row[key] = value
+    if "allocations" in m and m.get("steps"):
+        row["allocations_per_step"] = m["allocations"] / m["steps"]
+    return row
+
+
+def _cpp_row(w: Workload, m: dict) -> dict:
+    """A row of the binary's JSON; the binary compared tau with bimanual_cpp's itself."""
+    if m.get("skipped"):
+        return _row(w, m["method"], m["cost"], None, "cpp", m["skipped"])
+    r = _row(w, m["method"], m["cost"], m, "cpp")
+    if m["cost"] is not None:
+        r["tau_agrees"] = m.get("tau_max_scaled_diff", math.inf) <= TAU_TOLERANCE
+        r["tau_max_abs_diff"] = m.get("tau_max_abs_diff")
+        r.pop("tau_max_scaled_diff", None)
+    return r
+
+
+def _finish_rows(rows: list[dict], taus: dict, reference_taus: dict) -> None:
+    """tau_agrees against the reference tau of the same robot and cost; ratios to bimanual_cpp."""
+    ours = {(r["robot"], r["cost"]): r for r in rows
+            if r["method"] == "bimanual_cpp" and r.get("median_us") is not None}
+    for i, r in enumerate(rows):
+        if r.get("skipped"):
+            continue
+        if i in taus:
+            ok, diff = tau_check(taus[i], reference_taus.get((r["robot"], r["cost"])))
+            r["tau_agrees"] = ok
+            if diff is not None:
+                r["tau_max_abs_diff"] = diff
+        ref = ours.get((r["robot"], r["cost"] or "torque"))
+        if ref is not None and r.get("median_us") is not None:
+            r["ratio_to_bimanual_cpp"] = r["median_us"] / ref["median_us"]
+            if r.get("solve_us") is not None and ref.get("solve_us"):
+                r["solve_ratio_to_bimanual_cpp"] = r["solve_us"] / ref["solve_us"]
+
+
+@dataclass
+class _Rows:
+    """What the run collects for the main table."""
+
+    rows: list[dict] = field(default_factory=list)
+    taus: dict[int, np.ndarray] = field(default_factory=dict)  # row index -> (states, nu)
+    reference_taus: dict = field(default_factory=dict)  # (robot, cost) -> tau of bimanual_cpp
+    skipped: list[dict] = field(default_factory=list)
+    cpp: dict | None = None  # the binary's JSON (compiler, versions)
+
+
+def _time_robot(out: _Rows, w: Workload, binary: Path | None, folder: Path, repeats: int,
+                qp_backend: str | None, tsid_python: str | None) -> None:
+    """The rows of one robot: C++ (if the binary is there), Python (passes interleaved), TSID."""
+    if binary is not None:
+        try:
+            out.cpp = run_binary(binary, [w], folder, repeats)
+            cw = out.cpp["workloads"][0]
+            for m in cw["rows"]:
+                out.rows.append(_cpp_row(w, m))
+                if m["method"] == "bimanual_cpp" and not m.get("skipped"):
+                    out.reference_taus[(w.name, m["cost"])] = cw["tau"][m["cost"]]
+        except (RuntimeError, OSError, ValueError) as e:
+            log(f"bench: the C++ binary failed on {w.name}: {e}")
+            out.skipped.append({"method": "*_cpp", "robot": w.name, "reason": str(e)})
+    py = [methods.pinocchio_python_method(w)]
+    for cost in ("torque", "contact_force"):
+        py += [methods.bimanual_python_method(w, cost), methods.proxsuite_python_method(w, cost)]
+        if qp_backend is not None:
+            py.append(methods.qpsolvers_python_method(w, cost, qp_backend))
+    try:
+        measured = methods.time_interleaved(w.states, repeats, py)
+    except Exception as e:  # e.g. a qpsolvers back-end that fails: retry without it
+        if qp_backend is None:
+            raise
+        log(f"bench: qpsolvers/{qp_backend} failed ({e}); timing without it")
+        out.skipped.append({"method": f"{qp_backend}_python", "robot": w.name,
+                            "reason": f"qpsolvers/{qp_backend} failed: {e}"})
+        py = [m for m in py if not m.method.endswith(f"{qp_backend}_python")]
+        measured = methods.time_interleaved(w.states, repeats, py)
+    for m, res in zip(py, measured):
+        out.rows.append(_row(w, m.method, m.cost, res, "python"))
+        if res["tau"] is not None:
+            out.taus[len(out.rows) - 1] = res["tau"]
+            if m.method == "bimanual_python" and (w.name, m.cost) not in out.reference_taus:
+                out.reference_taus[(w.name, m.cost)] = res["tau"]  # no C++: ours in Python
+    try:
+        out.rows.append(_row(w, "tsid_python", None,
+                             methods.time_tsid_python(w, repeats, tsid_python), "python"))
+    except RuntimeError as e:
+        out.rows.append(_row(w, "tsid_python", None, None, "python", str(e)))
+        out.skipped.append({"method": "tsid_python", "robot": w.name, "reason": str(e)})
+
+
+def _scaling_rows(binary: Path, folder: Path, fast: bool, states: int, repeats: int) -> list[dict]:
+    """The C++ methods and bimanual's Python call on chains of growing length."""
+    planar = SCALING_PLANAR[::5] if fast else SCALING_PLANAR
+    spatial = SCALING_SPATIAL[::8] if fast else SCALING_SPATIAL
+    rows: list[dict] = []
+    for name in [f"planar_chain_{n}" for n in planar] + [f"spatial_chain_{n}" for n in spatial]:
+        w = make_workload(name, states)
+        family, links = name.rsplit("_", 1)
+        cpp = run_binary(binary, [w], folder, repeats)
+        (m,) = methods.time_interleaved(w.states, repeats,
+                                        [methods.bimanual_python_method(w, "torque")])
+        for r in [_cpp_row(w, c) for c in cpp["workloads"][0]["rows"]] + [
+                _row(w, "bimanual_python", "torque", m, "python")]:
+            r.update(family=family, links_per_arm=int(links))
+            r.pop("note", None)
+            rows.append(r)
+    _finish_rows(rows, {}, {})
+    return rows
+
+
+def run_benchmark(robots=ROBOTS, n_states: int = 300, repeats: int = 10, scaling: bool = True,
+                  scaling_states: int = 60, scaling_repeats: int = 5, use_cpp: bool = True,
+                  binary: str | None = None, tsid_python: str | None = None,
+                  fast: bool = False) -> dict:
+    """The whole benchmark; returns the JSON document (tau arrays removed)."""
+    wall0 = time.perf_counter()
+    machine = machine_info()
+    out = _Rows()
+    bin_path: Path | None = None
+    if use_cpp:
+        bin_path, cpp_message = find_binary(binary)
+        log("bench: " + cpp_message)
+    else:
+        cpp_message = "C++ rows disabled (--no-cpp)"
+    if bin_path is None:
+        out.skipped.append({"method": "*_cpp", "robot": "*", "reason": cpp_message})
+    qp_backend, qp_message = methods.qpsolvers_backend()
+    if qp_backend is None:
+        out.skipped.append({"method": "<solver>_python (qpsolvers)", "robot": "*",
+                            "reason": qp_message})
+    workload_info = []
+    scaling_rows: list[dict] = []
+    with tempfile.TemporaryDirectory(prefix="bimanual-bench-") as tmp:
+        folder = Path(tmp)
+        for name in robots:
+            t0 = time.perf_counter()
+            w = make_workload(name, n_states)
+            workload_info.append({
+                "robot": w.name, "n": w.n, "k": w.k, "states": len(w.states),
+                "description": w.description, "control_period_s": CONTROL_PERIOD,
+                "max_closure_error": w.closure_error,
+                "max_constraint_velocity": w.constraint_velocity_error,
+                "generation_s": time.perf_counter() - t0})
+            log(f"bench: {name} (n = {w.n}, k = {w.k}): {len(w.states)} states, closure error "
+                f"<= {w.closure_error:.1e}")
+            start = len(out.rows)
+            _time_robot(out, w, bin_path, folder, repeats, qp_backend, tsid_python)
+            log(f"bench: {name} done in {time.perf_counter() - t0:.1f} s "
+                f"({len(out.rows) - start} rows)")
+        _finish_rows(out.rows, out.taus, out.reference_taus)
+        if scaling and bin_path is not None:
+            t0 = time.perf_counter()
+            scaling_rows = _scaling_rows(bin_path, folder, fast, scaling_states, scaling_repeats)
+            log(f"bench: scaling ({len({r['robot'] for r in scaling_rows})} chains) done in "
+                f"{time.perf_counter() - t0:.1f} s")
+        elif scaling:
+            out.skipped.append({"method": "scaling", "robot": "*", "reason": (
+                "the scaling study times the C++ binary, which is unavailable")})
+    doc = {
+        "schema": "bimanual-bench/1",
+        "machine": machine,
+        "versions": _versions(out.cpp, out.rows, qp_backend),
+        "conditions": {
+            "fast": fast, "states_per_robot": n_states, "repeats": repeats,
+            "timing": ("each control step timed on its own (C++ steady_clock, Python "
+                       "perf_counter_ns, garbage collector off); median, p10, p90 over every "
+                       "step of every repeat, after one warm-up pass"),
+            "solve_us": "median of the part after the shared Pinocchio terms",
+            "tau_agrees": (f"max |tau - tau_bimanual_cpp| / max(1, max |tau_bimanual_cpp|) <= "
+                           f"{TAU_TOLERANCE:g} on every state (vs bimanual_python when the C++ "
+                           f"binary is unavailable); null where no tau is compared"),
+            "qp": ("x = (a, tau, lambda); equalities: M a + h = S^T tau + J^T lambda, "
+                   "M_o (J_ob a + Jdot_ob v) + h_o = -G_o^T lambda, a = a_des (eq. 21); cost "
+                   "1/2 tau^T tau (torque) or 1/2 lambda^T lambda (contact_force); kkt_reduced "
+                   "substitutes a = a_des"),
+            "proxsuite_eps_abs": methods.PROXSUITE_EPS_ABS,
+            "object_gains": {"kp": KP, "kd": KD},
+            "workloads": workload_info,
+            "scaling": {"states": scaling_states, "repeats": scaling_repeats} if scaling else None,
+            "cpp_binary": str(bin_path) if bin_path else None,
+            "cpp_message": cpp_message,
+            "cpp_build_s": 0.0,  # kept for the schema: the binary ships with the package
+        },
+        "rows": out.rows,
+        "scaling": scaling_rows,
+        "skipped": out.skipped,
+    }
+    doc["wall_time_s"] = time.perf_counter() - wall0
+    return doc
+
+
+def main(args: argparse.Namespace) -> int:
+    """``bimanual bench`` (arguments parsed in bimanual.cli): run, print, plot, write the JSON.
+    Exit status 1 if a compared tau disagrees or bimanual_cpp allocates in a step."""
+    fast = bool(args.fast)
+    if args.jobs is not None:
+        log("bench: --jobs has no effect: the C++ benchmark binary ships with the package")
+    tsid_python = args.tsid_python
+    if args.setup_tsid:
+        tsid_python = methods.setup_tsid()
+    elif tsid_python is None:
+        tsid_python = methods.default_tsid_python()
+    doc = run_benchmark(
+        robots=[r.strip() for r in args.robots.split(",") if r.strip()],
+        n_states=args.states or (20 if fast else 300), repeats=args.repeats or (2 if fast else 10),
+        scaling=not args.no_scaling, scaling_states=10 if fast else 60,
+        scaling_repeats=2 if fast else 5, use_cpp=not args.no_cpp, binary=args.binary,
+        tsid_python=tsid_python, fast=fast)
+    plot = Path(args.plot) if args.plot else (
+        Path(args.json).with_name("bench_scaling.png") if args.json else Path("bench_scaling.png"))
+    if doc["scaling"]:
+        plot.parent.mkdir(parents=True, exist_ok=True)
+        written = output.plot_scaling(doc, plot)
+        if written:
+            doc["conditions"]["scaling_plot"] = str(written)
+    doc = output.json_safe(doc)
+    print(output.format_table(doc))
+    if doc["scaling"]:
+        print(f"\nscaling plot: {plot}")
+    if args.json:
+        output.write_json(doc, Path(args.json))
+        print(f"wrote {args.json}")
+    print(f"bench wall time {doc['wall_time_s']:.1f} s")
+    status = 0
+    bad = [r for r in doc["rows"] + doc["scaling"] if r.get("tau_agrees") is False]
+    if bad:
+        print("tau DISAGREES for: " + ", ".join(f"{r['robot']}/{r['method']}/{r['cost']}"
+                                               for r in bad))
+        status = 1
+    allocating = [r for r in doc["rows"] + doc["scaling"] if r["method"] == "bimanual_cpp"
+                  and (r.get("allocations_per_step") or 0) > 0]
+    if allocating:
+        print("bimanual_cpp ALLOCATES in a control step: " + ", ".join(
+            f"{r['robot']}/{r['cost']}: {r['allocations_per_step']:g}" for r in allocating))
+        status = 1
+    return status

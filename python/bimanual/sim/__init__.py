@@ -1,0 +1,21 @@
+"""Simulation: the plants, the one closed loop, its log and its metrics.
+
+``run(setup)`` drives a plant (``PinocchioPlant`` or ``MujocoPlant``, both ``Plant``s) with a
+controller of the core and returns a ``Log``; ``metrics`` turns a log into numbers.
+"""
+
+from bimanual.sim.log import Log
+from bimanual.sim.plant import PeriodRecord, Plant, PlantState, substeps
+from bimanual.sim.run import SimulationDiverged, make_controller, make_plant, run
+from bimanual.sim.settings import (
+    ControllerSettings,
+    ModelFreeSettings,
+    MujocoPlantSettings,
+    PinocchioPlantSettings,
+    PlantSettings,
+)
+from bimanual.sim.setup import Setup
+
+__all__ = ["ControllerSettings", "Log", "ModelFreeSettings", "MujocoPlantSettings", "PeriodRecord",
+           "PinocchioPlantSettings", "Plant", "PlantSettings", "PlantState", "Setup",
+           "SimulationDiverged", "make_controller", "make_plant", "run", "substeps"]

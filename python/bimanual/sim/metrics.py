@@ -1,0 +1,120 @@
+"""Numbers of a run, from its ``Log``: the one home of every metric the reports print.
+
+Force components are flattened contact by contact: [a: (f, m); b: (f, m)] (planar: [a: f_x, f_y,
+m_z; b: ...]). Relative errors divide by the size of the simulated force over the same steps.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from bimanual._core import force_split
+from bimanual.sim.log import Log
+
+FORCE_SAMPLING = ("after_update", "end_of_hold")
+#: The welds load from zero force at t = 0; "settled" metrics start here [s].
+SETTLE_S = 0.2
+
+
+def rms(x: np.ndarray) -> np.ndarray:
+    """Root mean square over time (axis 0)."""
+    return np.sqrt(np.mean(np.square(x), axis=0))
+
+
+def flat(lam: np.ndarray) -> np.ndarray:
+    """(N, nc, k) -> (N, nc k), contact by contact."""
+    return lam.reshape(lam.shape[0], -1)
+
+
+def force_and_moment_columns(log: Log) -> tuple[np.ndarray, np.ndarray]:
+    """Columns of ``flat`` that hold forces [N] and moments [N m]."""
+    k, nc = log.k, len(log.contact_names)
+    n_f = 2 if log.planar else 3
+    cols = np.arange(nc * k).reshape(nc, k)
+    return cols[:, :n_f].ravel(), cols[:, n_f:].ravel()
+
+
+def split(log: Log, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. (16) at every step with the plant's grasp matrix: (lambda_m, lambda_s), (N, nc, k) each.
+    The orthogonal projector onto range(G_o) does not depend on where the CoM is assumed, so the
+    plant's and a rough model's grasp matrices split a force alike."""
+    lm, ls = np.empty_like(lam), np.empty_like(lam)
+    n, nc, k = lam.shape
+    for i in range(n):
+        m_, s_ = force_split(log.G[i].reshape(nc * k, k), lam[i].reshape(-1))
+        lm[i], ls[i] = np.asarray(m_).reshape(nc, k), np.asarray(s_).reshape(nc, k)
+    return lm, ls
+
+
+def relative_errors(d: np.ndarray, ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per column: 100 RMS(d) / RMS(ref) and 100 max|d| / max|ref| [%] (0 where ref is 0)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        pct = 100.0 * rms(d) / rms(ref)
+        pct_max = 100.0 * np.max(np.abs(d), axis=0) / np.max(np.abs(ref), axis=0)
+    return (np.nan_to_num(pct, nan=0.0, posinf=0.0), np.nan_to_num(pct_max, nan=0.0, posinf=0.0))
+
+
+def prediction_metrics(log: Log, lam: np.ndarray, valid: np.ndarray) -> dict:
+    """Predicted (``lambda_hat``) vs simulated ``lam`` (N, nc, k) over the ``valid`` steps."""
+    d = flat(log.lambda_hat - lam)[valid]
+    ref = flat(lam)[valid]
+    pct, pct_max = relative_errors(d, ref)
+    fc, mc = force_and_moment_columns(log)
+    return {
+        "force_prediction_error_pct": pct.tolist(),
+        "force_prediction_error_max_pct": pct_max.tolist(),
+        "force_prediction_error_rms": rms(d).tolist(),
+        "force_prediction_error_abs_max": np.max(np.abs(d), axis=0).tolist(),
+        # max over time and components of |error| over max |lambda|, forces and moments apart
+        "force_prediction_relative_error_force": float(np.max(np.abs(d[:, fc])) / np.max(np.abs(ref[:, fc]))),
+        "force_prediction_relative_error_moment": float(
+            np.max(np.abs(d[:, mc])) / max(np.max(np.abs(ref[:, mc])), 1e-12)),
+        "force_rms": rms(ref).tolist(),
+    }
+
+
+def tracking_metrics(log: Log) -> dict:
+    """Pose error of the object's CoM: per component, and as a distance and an angle."""
+    e = log.pose_error
+    n_p = 2 if log.planar else 3
+    pos = np.linalg.norm(e[:, :n_p], axis=1)
+    ang = np.linalg.norm(e[:, n_p:], axis=1)
+    return {
+        "tracking_error_max": np.max(np.abs(e), axis=0).tolist(),
+        "tracking_error_rms": rms(e).tolist(),
+        "position_error_max_m": float(np.max(pos)),
+        "position_error_rms_m": float(np.sqrt(np.mean(pos ** 2))),
+        "orientation_error_max_rad": float(np.max(ang)),
+        "orientation_error_rms_rad": float(np.sqrt(np.mean(ang ** 2))),
+    }
+
+
+def run_summary(log: Log) -> dict:
+    """The ``run`` record of a scenario's summary.json."""
+    out = {
+        "plant": log.plant,
+        "controller": log.controller,
+        "cost": log.cost,
+        "control_rate_hz": float(log.control_rate_hz),
+        "duration_s": float(len(log.t) / log.control_rate_hz),
+        "plant_step_s": float(log.plant_step_s),
+        **tracking_metrics(log),
+        "torque_sq_mean": float(np.mean(np.sum(np.square(log.tau), axis=1))),
+        "torque_max_abs": np.max(np.abs(log.tau), axis=0).tolist(),
+        "squeeze_force_rms": rms(flat(log.lambda_s_hat)).tolist(),
+        "true_squeeze_force_rms": rms(flat(split(log, log.lambda_after)[1])).tolist(),
+        "closure_error_max": float(np.max(log.closure_position)),
+        "closure_orientation_error_max": float(np.max(log.closure_orientation)),
+        "prediction_steps_excluded": int(np.count_nonzero(~log.valid)),
+        "wall_time_s": float(log.wall_time_s),
+    }
+    out.update(prediction_metrics(log, log.lambda_after, log.valid))  # sampled after the update
+    keys = ("force_prediction_error_pct", "force_prediction_relative_error_force",
+            "force_prediction_relative_error_moment")
+    settled = log.valid & (log.t >= SETTLE_S)
+    if np.any(settled):
+        st = prediction_metrics(log, log.lambda_after, settled)
+        out["settled"] = {"from_s": SETTLE_S, **{k: st[k] for k in keys}}
+    end = prediction_metrics(log, log.lambda_end, log.valid)
+    out["end_of_hold"] = {k: end[k] for k in keys}
+    return out

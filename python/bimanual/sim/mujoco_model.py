@@ -1,0 +1,230 @@
+"""MuJoCo's model of a setup: the robot from its own URDF, the object a free body welded to both hands.
+
+The model is built from the scenario's URDF (robot and controller share only the file):
+
+- the URDF is rewritten for MuJoCo's importer: ``package://`` paths point into the
+  example-robot-data share folder, ``.dae`` meshes (no decoder) are dropped, locked joints become
+  fixed joints with their locked value baked into the joint origin, and
+  ``<mujoco><compiler fusestatic="false" discardvisual="false" strippath="false"/></mujoco>`` keeps
+  the fixed-joint frames (the hands) as bodies of their own; a built-in system without a URDF is
+  copied body by body from its Pinocchio model;
+- joint damping, armature, friction loss and limits are removed (the controller's model has none;
+  the system's viscous damping is set back explicitly), contacts are disabled;
+- the object is a free body at its CoM with the object's mass and inertia; a site on each hand at
+  the grasp frame and a site on the object at each grasp placement; two ``weld`` equalities (site
+  to site, torquescale 1) with the settings' ``solref`` / ``solimp``;
+- one ``motor`` actuator (gear 1, unlimited) per free joint: the controller's torque.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from bimanual._core import InvalidArgumentError, TaskSpace
+from bimanual.sim.spatial import quaternion_wxyz
+from bimanual.systems import example_robot_data_dir, to_pinocchio
+
+try:
+    import mujoco
+except ImportError as e:  # pragma: no cover - depends on the environment
+    raise ImportError("the MuJoCo plant needs MuJoCo: pip install mujoco==4.0.1") from e
+
+_AXES = {"JointModelRX": (1.0, 0.0, 0.0), "JointModelRY": (0.0, 1.0, 0.0),
+         "JointModelRZ": (0.0, 0.0, 1.0)}
+_OFF = int(mujoco.mjtLimited.mjLIMITED_FALSE)
+
+
+def _bake_locked_joint(joint: ET.Element, value: float) -> None:
+    """Turn a URDF joint into a fixed joint at ``value`` (rotation or shift baked into its origin)."""
+    kind = joint.get("type")
+    origin = joint.find("origin")
+    if origin is None:
+        origin = ET.SubElement(joint, "origin")
+    xyz = np.array([float(x) for x in origin.get("xyz", "0 0 0").split()])
+    R = pin.rpy.rpyToMatrix(*[float(x) for x in origin.get("rpy", "0 0 0").split()])
+    axis_el = joint.find("axis")
+    axis = np.array([float(x) for x in (axis_el.get("xyz") if axis_el is not None else "1 0 0").split()])
+    axis = axis / np.linalg.norm(axis)
+    if kind in ("revolute", "continuous"):
+        R = R @ pin.exp3(value * axis)
+    elif kind == "prismatic":
+        xyz = xyz + R @ (value * axis)
+    joint.set("type", "fixed")
+    origin.set("xyz", " ".join(f"{x:.17g}" for x in xyz))
+    origin.set("rpy", " ".join(f"{float(x):.17g}" for x in pin.rpy.matrixToRpy(R)))
+    for tag in ("limit", "axis", "dynamics", "mimic", "safety_controller"):
+        for el in joint.findall(tag):
+            joint.remove(el)
+
+
+def mujoco_urdf(urdf_path: Path, locked: dict[str, float]) -> str:
+    """The URDF's text rewritten for MuJoCo's importer (see the module docstring)."""
+    share = example_robot_data_dir().parent.parent  # .../share
+    root = ET.parse(urdf_path).getroot()
+    for link in root.iter("link"):
+        for tag in ("visual", "collision"):
+            for el in list(link.findall(tag)):
+                mesh = el.find("geometry/mesh")
+                if mesh is not None and mesh.get("filename", "").lower().endswith(".dae"):
+                    link.remove(el)
+                elif mesh is not None:
+                    fn = mesh.get("filename")
+                    if fn.startswith("package://"):
+                        mesh.set("filename", str(share / fn[len("package://"):]))
+                    elif not Path(fn).is_absolute():
+                        mesh.set("filename", str((urdf_path.parent / fn).resolve()))
+    for joint in root.iter("joint"):
+        if joint.get("name") in locked:
+            _bake_locked_joint(joint, locked[joint.get("name")])
+    for el in root.findall("mujoco"):
+        root.remove(el)
+    mj = ET.SubElement(root, "mujoco")
+    ET.SubElement(mj, "compiler", fusestatic="false", discardvisual="false", strippath="false",
+                  balanceinertia="false")
+    return ET.tostring(root, encoding="unicode")
+
+
+def body_name(joint_name: str) -> str:
+    return f"{joint_name}_body"
+
+
+def _set_inertia(body, mass: float, I: np.ndarray, com=np.zeros(3)) -> None:
+    body.mass = float(mass)
+    body.ipos = np.asarray(com, dtype=float)
+    body.iquat = np.array([1.0, 0.0, 0.0, 0.0])
+    body.fullinertia = [I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]]
+    body.explicitinertial = True
+
+
+def spec_from_pinocchio(model) -> "mujoco.MjSpec":
+    """A MuJoCo model of a Pinocchio model of revolute joints: one body per joint, its placement,
+    inertia and hinge axis copied (for built-in systems that have no URDF)."""
+    spec = mujoco.MjSpec()
+    bodies = {0: spec.worldbody}
+    for j in range(1, model.njoints):
+        kind = model.joints[j].shortname()
+        if kind in _AXES:
+            axis = np.array(_AXES[kind])
+        elif kind == "JointModelRevoluteUnaligned":
+            axis = np.asarray(model.joints[j].extract().axis)
+        else:
+            raise InvalidArgumentError(f"joint {model.names[j]!r}: expected a revolute joint, got {kind}")
+        M = model.jointPlacements[j]
+        body = bodies[model.parents[j]].add_body()
+        body.name = body_name(model.names[j])
+        body.pos, body.quat = M.translation, quaternion_wxyz(M.rotation)
+        inertia = model.inertias[j]
+        _set_inertia(body, inertia.mass, np.asarray(inertia.inertia), inertia.lever)
+        hinge = body.add_joint()
+        hinge.name, hinge.type, hinge.axis = model.names[j], int(mujoco.mjtJoint.mjJNT_HINGE), axis
+        bodies[j] = body
+    return spec
+
+
+def _site(body, name: str, placement=None, rgba=None):
+    site = body.add_site()
+    site.name = name
+    if placement is not None:
+        site.pos, site.quat = np.asarray(placement)[:3, 3], quaternion_wxyz(np.asarray(placement)[:3, :3])
+    site.size = [0.01, 0.01, 0.01]
+    if rgba is not None:
+        site.rgba = rgba
+    return site
+
+
+def _no_collision(geom) -> None:
+    geom.contype, geom.conaffinity = 0, 0
+    geom.mass, geom.density = 0.0, 0.0
+
+
+def add_sticks(spec) -> None:
+    """Visual capsules from each body to its children and sites (the .dae meshes were dropped)."""
+    for body in spec.bodies:
+        if body.name in ("world", "object"):
+            continue
+        for p in [np.asarray(c.pos, dtype=float) for c in body.bodies] + [
+                np.asarray(st.pos, dtype=float) for st in body.sites]:
+            if np.linalg.norm(p) < 1e-3:
+                continue
+            g = body.add_geom()
+            g.type = int(mujoco.mjtGeom.mjGEOM_CAPSULE)
+            g.fromto = np.concatenate([np.zeros(3), p])
+            g.size, g.rgba, g.group = [0.02, 0, 0], [0.35, 0.45, 0.6, 1.0], 1
+            _no_collision(g)
+
+
+def build_spec(setup, step_s: float, solref, solimp, sticks: bool = True) -> "mujoco.MjSpec":
+    """The MuJoCo model of ``setup`` (a ``bimanual.sim.setup.Setup``), see the module docstring."""
+    system = setup.system
+    if setup.urdf is not None:
+        locked = {j: float(v) for j, v in setup.q_locked.items()}
+        spec = mujoco.MjSpec.from_string(mujoco_urdf(Path(setup.urdf), locked))
+    else:
+        spec = spec_from_pinocchio(to_pinocchio(system))
+    spec.modelname = setup.name
+    opt = spec.option
+    opt.timestep = float(step_s)
+    opt.gravity = np.asarray(system.gravity, dtype=float)
+    opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    opt.jacobian = int(mujoco.mjtJacobian.mjJAC_DENSE)
+    opt.integrator = int(mujoco.mjtIntegrator.mjINT_EULER)
+    for j in spec.joints:
+        j.damping = np.zeros(3)  # (3) in MuJoCo 4: damping, then nonlinear terms
+        j.armature, j.frictionloss, j.limited, j.actfrclimited = 0.0, 0.0, _OFF, _OFF
+    for g in spec.geoms:
+        g.contype, g.conaffinity = 0, 0
+    damping = np.asarray(system.damping, dtype=float)  # (nv), 1-DoF joints
+    for i, jn in enumerate(system.joint_names):
+        if spec.joint(jn) is None:
+            raise InvalidArgumentError(f"joint {jn!r}: not in the MuJoCo model of {setup.urdf}")
+        spec.joint(jn).damping = np.array([damping[i], 0.0, 0.0])
+        act = spec.add_actuator()
+        act.name, act.target, act.trntype = f"motor_{jn}", jn, int(mujoco.mjtTrn.mjTRN_JOINT)
+        act.gear[0] = 1.0
+        act.ctrllimited, act.forcelimited = _OFF, _OFF
+    # Hand sites: the Pinocchio frame's placement in its parent body. With fusestatic off a URDF
+    # link is a MuJoCo body whose frame is the link frame.
+    robot = to_pinocchio(system)
+    for frame_name, tag in ((system.frame_a, "a"), (system.frame_b, "b")):
+        body, placement = spec.body(frame_name), None
+        if body is None or setup.urdf is None:  # a frame on a joint's body
+            frame = robot.frames[robot.getFrameId(frame_name)]
+            body = spec.body(body_name(robot.names[frame.parentJoint]))
+            placement = frame.placement.homogeneous
+        if body is None:
+            raise InvalidArgumentError(f"frame {frame_name!r}: expected a URDF link (a MuJoCo body) "
+                                       "of that name")
+        _site(body, f"hand_{tag}", placement, rgba=[0.9, 0.2, 0.2, 1.0])
+    obj = system.object
+    ga, gb = np.asarray(obj.grasp_a), np.asarray(obj.grasp_b)
+    ob = spec.worldbody.add_body()
+    ob.name = "object"
+    ob.pos, ob.quat = setup.T_o0[:3, 3], quaternion_wxyz(setup.T_o0[:3, :3])
+    I = np.asarray(obj.inertia, dtype=float)
+    if system.task_space == TaskSpace.PLANAR:
+        # A planar object has only I_zz; out-of-plane moments never act (the welds keep the
+        # motion planar), so give MuJoCo a valid body: I_xx = I_yy = I_zz.
+        I = np.eye(3) * I[2, 2]
+    _set_inertia(ob, obj.mass, I)  # the body frame is the CoM frame
+    ob.add_freejoint().name = "object_free"
+    for G, tag in ((ga, "a"), (gb, "b")):
+        _site(ob, f"object_{tag}", G)
+    size = setup.object_size
+    if size is None:  # draw a slab between the grasp points
+        size = (max(abs(ga[0, 3] - gb[0, 3]), 0.05), max(abs(ga[1, 3] - gb[1, 3]), 0.05), 0.05)
+    g = ob.add_geom()
+    g.type, g.size, g.rgba = int(mujoco.mjtGeom.mjGEOM_BOX), 0.5 * np.array(size), [0.85, 0.6, 0.25, 0.8]
+    _no_collision(g)
+    for tag in ("a", "b"):
+        eq = spec.add_equality()
+        eq.name, eq.type, eq.objtype = f"weld_{tag}", int(mujoco.mjtEq.mjEQ_WELD), int(mujoco.mjtObj.mjOBJ_SITE)
+        eq.name1, eq.name2 = f"hand_{tag}", f"object_{tag}"
+        eq.solref = list(solref)
+        eq.solimp = list(solimp) + [0.5, 2.0]  # eq.data keeps its default: torquescale 1
+    if sticks:
+        add_sticks(spec)
+    return spec

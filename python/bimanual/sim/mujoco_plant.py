@@ -1,0 +1,150 @@
+"""An independent physics engine as the plant: MuJoCo (model: ``bimanual.sim.mujoco_model``).
+
+The welds are soft: MuJoCo's constraint force follows a spring-damper reference of time constant
+solref[0] and damping ratio solref[1], with impedance solimp; a time constant below two time
+steps is unstable (NaN). With MuJoCo's usual solimp d = 0.99 the weld keeps 1 % compliance at
+zero violation (R = (1 - d)/d diag(A)), and the internal (squeeze) force, to which the closed
+chain is stiff, loads only as the weld is violated; d = 0.9999 (the default) is MuJoCo's maximum.
+The time constant sets the closure error (~ solref[0]^2 times the acceleration). The study of
+``bimanual.study.weld_study`` measures both.
+
+The contact wrench is read without reconstructing MuJoCo's constraint-row conventions: the weld
+rows' generalised force on the object's free joint, J_obj^T f (efc_J, dense), is the force (world
+axes) and the moment (body axes, about the CoM) that weld i applies on the object. The object
+applies the opposite on hand i; moved to the grasp point p_i:
+
+    f_i = -F_i,   m_i = -(M_i + (p_o - p_i) x F_i)
+
+which is the controller's lambda_i (world-aligned at the grasp point, linear first; the plane
+keeps (f_x, f_y, m_z)). A static hold checks it against the object's weight (tests).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from bimanual._core import InvalidArgumentError, TaskSpace
+from bimanual.sim.mujoco_model import build_spec, mujoco
+from bimanual.sim.plant import PeriodRecord, PlantState
+from bimanual.sim.settings import PlantSettings
+from bimanual.sim.spatial import pose, quaternion_wxyz, rotation_from_wxyz
+
+PLANAR_ROWS = np.array([0, 1, 5])
+
+
+class MujocoPlant:
+    """The setup's robot and object in MuJoCo; implements ``bimanual.sim.plant.Plant``."""
+
+    name = "mujoco"
+    contact_names = ("a", "b")
+
+    def __init__(self, setup, settings: PlantSettings | None = None, sticks: bool = True):
+        settings = settings if settings is not None else setup.plant
+        m = settings.mujoco
+        self.settings, self.setup, self.system = settings, setup, setup.system
+        self.step_s = float(settings.step_s)
+        if not (np.isfinite(self.step_s) and 0 < self.step_s <= 1e-2):
+            raise InvalidArgumentError(f"step_s: expected a step in (0, 0.01] s, got {self.step_s!r}")
+        if not m.weld_solref[0] >= 2 * self.step_s - 1e-15:
+            raise InvalidArgumentError(
+                f"weld_solref: expected a time constant >= 2 step_s = {2 * self.step_s:g} s (MuJoCo's "
+                f"stability limit), got {m.weld_solref[0]:g} s")
+        self.spec = build_spec(setup, self.step_s, m.weld_solref, m.weld_solimp, sticks)
+        self.model = self.spec.compile()
+        self.data = mujoco.MjData(self.model)
+        md = self.model
+        names = list(self.system.joint_names)
+        self._qadr = np.array([md.jnt_qposadr[md.joint(n).id] for n in names])
+        self._dadr = np.array([md.jnt_dofadr[md.joint(n).id] for n in names])
+        self._act = np.array([md.actuator(f"motor_{n}").id for n in names])
+        jo = md.joint("object_free").id
+        self._oq, self._od = md.jnt_qposadr[jo], md.jnt_dofadr[jo]
+        self._obody = md.body("object").id
+        self._eq = [md.equality(f"weld_{t}").id for t in ("a", "b")]
+        self._hand_sites = [md.site(f"hand_{t}").id for t in ("a", "b")]
+        self._obj_sites = [md.site(f"object_{t}").id for t in ("a", "b")]
+        self._rows = PLANAR_ROWS if self.system.task_space == TaskSpace.PLANAR else np.arange(6)
+        self.S = np.asarray(self.system.actuation, dtype=float)
+        self.reset(setup.q0)
+
+    # --- the protocol ----------------------------------------------------------------------
+    def reset(self, q: np.ndarray) -> None:
+        q = np.asarray(q, dtype=float)
+        if q.shape != (len(self._qadr),) or not np.all(np.isfinite(q)):
+            raise InvalidArgumentError(f"q: expected {len(self._qadr)} finite values, got shape {q.shape}")
+        mujoco.mj_resetData(self.model, self.data)
+        T_a, _ = self.system.hand_poses(q)
+        self.set_configuration(q, np.asarray(T_a) @ np.linalg.inv(np.asarray(self.system.object.grasp_a)))
+        self.data.ctrl[:] = 0.0
+        mujoco.mj_forward(self.model, self.data)
+        self.t = 0.0
+
+    def state(self) -> PlantState:
+        d = self.data
+        qo = d.qpos[self._oq:self._oq + 7]
+        return PlantState(t=self.t, q=d.qpos[self._qadr].copy(), v=d.qvel[self._dadr].copy(),
+                          T_o=pose(rotation_from_wxyz(qo[3:]), qo[:3]))
+
+    def hold(self, tau: np.ndarray, n_steps: int) -> PeriodRecord:
+        m, d = self.model, self.data
+        v0 = d.qvel[self._dadr].copy()
+        d.ctrl[self._act] = self.S.T @ np.asarray(tau, dtype=float)  # (nv_r) joint torques
+        worst = [0.0, 0.0]
+        for i in range(n_steps):
+            mujoco.mj_step(m, d)  # forward + integrate: efc_* and qacc belong to the state it left
+            self.t += self.step_s
+            if i == 0:
+                lam_after, a_after = self._weld_wrenches(), d.qacc[self._dadr].copy()
+            worst = np.maximum(worst, self._closure())
+        mujoco.mj_forward(m, d)  # the state of t_(k+1) under the same torque
+        worst = np.maximum(worst, self._closure())
+        return PeriodRecord(lambda_after=lam_after, lambda_end=self._weld_wrenches(), a_after=a_after,
+                            a_end=d.qacc[self._dadr].copy(),
+                            a_mean=(d.qvel[self._dadr] - v0) / (n_steps * self.step_s),
+                            closure_position=float(worst[0]), closure_orientation=float(worst[1]))
+
+    # --- helpers ---------------------------------------------------------------------------
+    def set_configuration(self, q: np.ndarray, T_o: np.ndarray) -> None:
+        """Put the arms at q and the object at T_o (4, 4), kinematics only (for rendering)."""
+        d = self.data
+        d.qpos[self._qadr] = q
+        d.qpos[self._oq:self._oq + 3] = T_o[:3, 3]
+        d.qpos[self._oq + 3:self._oq + 7] = quaternion_wxyz(T_o[:3, :3])
+        mujoco.mj_kinematics(self.model, d)
+
+    def _weld_wrenches(self) -> np.ndarray:
+        """(2, k) the weld wrenches of the last forward pass, the controller's convention."""
+        m, d = self.model, self.data
+        J = d.efc_J.reshape(d.nefc, m.nv)
+        R_o = d.xmat[self._obody].reshape(3, 3)
+        p_o = d.xipos[self._obody]
+        lam = np.empty((2, 6))
+        for i, eq in enumerate(self._eq):
+            rows = np.flatnonzero((d.efc_type == int(mujoco.mjtConstraint.mjCNSTR_EQUALITY))
+                                  & (d.efc_id == eq))
+            gen = J[rows][:, self._od:self._od + 6].T @ d.efc_force[rows]  # (6) on the free joint
+            F, M = gen[:3], R_o @ gen[3:]  # world axes; body axes -> world, about the CoM
+            p_i = d.site_xpos[self._hand_sites[i]]
+            lam[i, :3] = -F
+            lam[i, 3:] = -(M + np.cross(p_o - p_i, F))
+        return lam[:, self._rows]
+
+    def _closure(self) -> tuple[float, float]:
+        d = self.data
+        pos = ori = 0.0
+        for hs, os_ in zip(self._hand_sites, self._obj_sites):
+            pos = max(pos, float(np.linalg.norm(d.site_xpos[hs] - d.site_xpos[os_])))
+            Rh, Ro = d.site_xmat[hs].reshape(3, 3), d.site_xmat[os_].reshape(3, 3)
+            ori = max(ori, float(np.linalg.norm(pin.log3(Rh.T @ Ro))))
+        return pos, ori
+
+    def mass_matrix_and_bias(self) -> tuple[np.ndarray, np.ndarray]:
+        """(M (nv_r, nv_r), h (nv_r)) of the arms at the current state, in the controller's joint
+        order (without the object), to compare with Pinocchio's."""
+        m, d = self.model, self.data
+        mujoco.mj_forward(m, d)
+        M = np.zeros((m.nv, m.nv))
+        mujoco.mj_fullM(m, d, M) if int(mujoco.__version__.split(".")[0]) >= 4 else mujoco.mj_fullM(m, M, d.M)
+        idx = self._dadr
+        return M[np.ix_(idx, idx)], d.qfrc_bias[idx].copy()

@@ -1,0 +1,180 @@
+"""The one closed loop: a controller of the core drives a plant under a zero-order hold.
+
+At each control instant t_k = k / rate the controller reads the plant's arm state (q, v) and the
+object reference, its torque is held for the control period (``Plant.hold``), and the plant
+reports its contact forces right after the torque update (the plant's dynamics at the state of
+t_k under the new torque: what the controller predicts) and at the end of the hold. The paper's
+study and every scenario run through ``run``.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Callable
+
+import numpy as np
+
+from bimanual._core import (
+    Controller,
+    CostKind,
+    InvalidArgumentError,
+    ModelFreeController,
+    force_split,
+    grasp_matrix,
+    rough_object_midway,
+)
+from bimanual.sim.log import Log
+from bimanual.sim.plant import PeriodRecord, Plant, PlantState, substeps
+from bimanual.sim.setup import Setup
+from bimanual.sim.settings import PlantSettings
+from bimanual.sim.spatial import planar_pose, pose_error
+from bimanual.sim.trajectory import rigid_offset
+from bimanual.systems import copy_system
+
+
+class SimulationDiverged(RuntimeError):
+    """The plant's state became non-finite: a physical failure of the run, not a bad input."""
+
+
+def make_plant(setup: Setup, settings: PlantSettings | None = None) -> Plant:
+    """The plant of ``settings`` (default: the setup's), reset to the setup's q0."""
+    settings = settings if settings is not None else setup.plant
+    if settings.type == "pinocchio":
+        from bimanual.sim.pinocchio_plant import PinocchioPlant
+
+        plant = PinocchioPlant(setup.system, settings)
+        plant.reset(setup.q0)
+        return plant
+    if settings.type == "mujoco":
+        from bimanual.sim.mujoco_plant import MujocoPlant
+
+        return MujocoPlant(setup, settings)
+    raise InvalidArgumentError(f"plant: expected 'pinocchio' or 'mujoco', got {settings.type!r}")
+
+
+class _FullModel:
+    """[Shahbazi] eqs. (8)-(16), (21) with the true object: ``bimanual.Controller``."""
+
+    def __init__(self, setup: Setup):
+        c = setup.controller
+        cost = CostKind.TORQUE if c.cost == "torque" else CostKind.CONTACT_FORCE
+        self.ctrl = Controller(setup.system, cost=cost, kp=c.kp, kd=c.kd, posture_kp=c.posture_kp,
+                               posture_kd=c.posture_kd, q_posture=np.asarray(setup.q0))
+        self.k = setup.k
+        self.valid = True
+
+    def step(self, s: PlantState, ref: tuple, _prev: PeriodRecord | None) -> np.ndarray:
+        tau = np.array(self.ctrl.step(s.q, s.v, *ref))
+        c, k = self.ctrl, self.k
+        self.lambda_hat = np.array(c.lambda_c).reshape(2, k)
+        self.lambda_m = np.array(c.lambda_m).reshape(2, k)
+        self.lambda_s = np.array(c.lambda_s).reshape(2, k)
+        self.controlled_point_error = np.array(c.pose_error)
+        return tau
+
+
+class _ModelFree:
+    """Eqs. (17)-(20): a rough object (the settings' mass and inertia, CoM midway between the
+    grasp points at q0). The controller tracks the frame it assumes; it receives the reference
+    carried rigidly onto that frame (its placement in the true object frame is fixed:
+    grasp_a^true (grasp_a^rough)^-1), so both follow the same rigid motion when it tracks well."""
+
+    def __init__(self, setup: Setup):
+        c, mf = setup.controller, setup.controller.model_free
+        rough = copy_system(setup.system)
+        rough.object = rough_object_midway(rough, np.asarray(setup.q0), mf.mass,
+                                           np.array(mf.inertia, dtype=float))
+        self.ctrl = ModelFreeController(rough, delay_steps=mf.delay_steps, kp=c.kp, kd=c.kd,
+                                        initial_estimate=mf.initial_estimate)
+        self.offset = np.asarray(setup.system.object.grasp_a) @ np.linalg.inv(np.asarray(rough.object.grasp_a))
+        self.tde = mf.tde_acceleration
+        self.k, self.planar, self.nv = setup.k, setup.planar, setup.system.nv
+
+    def step(self, s: PlantState, ref: tuple, prev: PeriodRecord | None) -> np.ndarray:
+        pose_c, v_c, a_c = rigid_offset(*ref, self.offset)
+        if prev is None:
+            a_meas = np.zeros(self.nv)
+        else:
+            a_meas = {"start_of_hold": prev.a_after, "end_of_hold": prev.a_end,
+                      "mean": prev.a_mean}[self.tde]
+        tau = np.array(self.ctrl.step(s.q, s.v, pose_c, v_c, a_c, a_meas))
+        self.valid = bool(self.ctrl.estimate_ready)
+        self.lambda_hat = np.array(self.ctrl.lambda_predicted).reshape(2, self.k)
+        self.lambda_m = self.lambda_s = None  # split by the loop with the plant's grasp matrix
+        T_c = planar_pose(pose_c) if self.planar else pose_c
+        self.controlled_point_error = pose_error(T_c, s.T_o @ self.offset, self.planar)
+        return tau
+
+
+def make_controller(setup: Setup):
+    if setup.controller.type == "full_model":
+        return _FullModel(setup)
+    if setup.controller.type == "model_free":
+        return _ModelFree(setup)
+    raise InvalidArgumentError(
+        f"controller type: expected 'full_model' or 'model_free', got {setup.controller.type!r}")
+
+
+def _split(G_o: np.ndarray, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    lm, ls = force_split(G_o, lam.reshape(-1))
+    return np.asarray(lm).reshape(lam.shape), np.asarray(ls).reshape(lam.shape)
+
+
+def run(setup: Setup, plant: Plant | None = None, horizon_s: float | None = None,
+        progress: Callable[[int], None] | None = None) -> Log:
+    """Simulate ``setup`` for ``horizon_s`` (default: the setup's) on ``plant`` (default: the
+    setup's). ``progress(n)`` is called after each control period with its number of plant steps.
+    Raises SimulationDiverged when the plant's state stops being finite."""
+    wall0 = time.perf_counter()
+    c = setup.controller
+    plant = plant if plant is not None else make_plant(setup)
+    n_sub = substeps(c.rate_hz, plant.step_s)
+    if n_sub < 1:
+        raise InvalidArgumentError(
+            f"step_s: expected a plant step that divides the control period 1/{c.rate_hz:g} s, "
+            f"got {plant.step_s:g} s")
+    period = 1.0 / c.rate_hz
+    horizon = setup.horizon_s if horizon_s is None else horizon_s
+    n = int(round(horizon / period)) if np.isfinite(horizon) and horizon > 0 else 0
+    if n < 1:
+        raise InvalidArgumentError(f"horizon_s: expected at least one control period "
+                                   f"({period:g} s), got {horizon!r}")
+    system, k, planar = setup.system, setup.k, setup.planar
+    ctrl = make_controller(setup)
+    log = Log.empty(n, system.nq, system.nv, system.nu, k, plant.contact_names, name=setup.name,
+                    plant=plant.name, controller=c.type, cost=c.cost, control_rate_hz=c.rate_hz,
+                    plant_step_s=plant.step_s, planar=planar)
+    record = None
+    for i in range(n):
+        t = i * period
+        s = plant.state()
+        ref = setup.reference.sample(t)
+        T_des = planar_pose(ref[0]) if planar else ref[0]
+        tau = ctrl.step(s, ref, record)
+        T_a, T_b = (np.asarray(T) for T in system.hand_poses(s.q))
+        p_o = s.T_o[:3, 3]
+        G_o = np.asarray(grasp_matrix(system.task_space, p_o - T_a[:3, 3], p_o - T_b[:3, 3]))  # (2k, k)
+        if ctrl.lambda_m is None:
+            ctrl.lambda_m, ctrl.lambda_s = _split(G_o, ctrl.lambda_hat)
+        record = plant.hold(tau, n_sub)
+        log.t[i], log.T_des[i], log.T_o[i] = t, T_des, s.T_o
+        log.pose_error[i] = pose_error(T_des, s.T_o, planar)
+        log.controlled_point_error[i] = ctrl.controlled_point_error
+        log.q[i], log.v[i], log.tau[i], log.valid[i] = s.q, s.v, tau, ctrl.valid
+        log.lambda_hat[i], log.lambda_m_hat[i], log.lambda_s_hat[i] = (
+            ctrl.lambda_hat, ctrl.lambda_m, ctrl.lambda_s)
+        log.lambda_after[i], log.lambda_end[i] = record.lambda_after, record.lambda_end
+        log.G[i] = G_o.reshape(2, k, k)
+        log.closure_position[i] = record.closure_position
+        log.closure_orientation[i] = record.closure_orientation
+        if progress is not None:
+            progress(n_sub)
+        after = plant.state()
+        if not (np.all(np.isfinite(after.q)) and np.all(np.isfinite(after.v))
+                and np.all(np.isfinite(record.lambda_end))):
+            log.truncate(i + 1)
+            raise SimulationDiverged(
+                f"{setup.name}: the {plant.name} plant diverged at t = {t + period:.4g} s "
+                f"(non-finite state)")
+    log.wall_time_s = time.perf_counter() - wall0
+    return log
