@@ -1,0 +1,436 @@
+"""Scenario files: read, override, check, and turn into the ``Setup`` of one run.
+
+A scenario is a TOML file (the standard library's ``tomllib``, or ``tomli`` before Python 3.11;
+nothing in it is executed). Its keys, defaults and units are in ``bimanual.study.schema``; the
+commented examples are ``scenarios/*.toml``::
+
+    s = load_scenario("scenarios/baxter_box.toml", ["plant.type=mujoco",
+                                                      "plant.mujoco.weld_solref=[0.001, 1.0]"])
+    setup = build(s)            # bimanual.sim.setup.Setup: system, q0, reference, settings
+
+An override ``section.key=value`` (``bimanual simulate FILE --set section.key=value``) takes its
+value in TOML syntax (a bare word such as ``mujoco`` is a string) and is applied to the document
+before it is checked, so it is checked exactly like the file. Every mistake raises
+``ScenarioError`` naming the file (and the override), the key, what was expected and what was
+received. A key that has no effect in the chosen mode is an error that says so: the model-free
+controller has no posture task; the built-in planar system has its own object, frames and gravity.
+``[plant.pinocchio]`` and ``[plant.mujoco]`` may both appear: ``[plant] type`` picks the one used.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import replace
+from pathlib import Path
+from typing import Any, Dict, List, Sequence, Tuple
+
+import numpy as np
+import pinocchio as pin
+
+try:
+    import tomllib  # Python >= 3.11
+except ModuleNotFoundError:  # Python 3.9, 3.10: the same parser as a package
+    import tomli as tomllib
+
+from bimanual._core import (
+    BimanualError,
+    ObjectModel,
+    PlanarPaperParameters,
+    SystemModel,
+    TaskSpace,
+)
+from bimanual.study.reader import ScenarioError, Source, key_name, read_table, show
+from bimanual.study.schema import BUILTINS, ERD_PREFIX, MOVED_KEYS, SETTINGS_DOMAINS, Scenario
+from bimanual.systems import example_robot_data_dir, paper_planar_system
+
+__all__ = ["ScenarioError", "Scenario", "load_scenario", "read_scenario", "parse_override",
+           "apply_overrides", "build", "check_waypoints_reach", "resolve_urdf", "facts"]
+
+REACH_TOLERANCE_M = 1e-4  #: a waypoint whose hands IK cannot bring closer than this is out of reach
+MUJOCO_MAX_IMPEDANCE = 0.9999  #: MuJoCo clips solimp's d0 and dmax to this
+_BUILTIN_ROBOT_KEYS = ("builtin", "variant")
+_BUILTIN_TRAJECTORY_KEYS = ("corners", "duration_s", "closed")
+_OVERRIDE_KEY = re.compile(r"[A-Za-z0-9_-]+(\.[A-Za-z0-9_-]+)*")
+_BARE_WORD = re.compile(r"[^\s\"'\[\]{}=#,]+")
+
+
+# --- reading --------------------------------------------------------------------------------------
+def read_document(path) -> dict:
+    """The TOML document of a file; every reading failure is a ScenarioError naming the file."""
+    path = Path(path)
+
+    def fail(message: str) -> ScenarioError:
+        return ScenarioError(f"{path}: {message}")
+
+    try:
+        kind = "folder" if path.is_dir() else "file" if path.is_file() else None
+        data = path.read_bytes() if kind == "file" else b""
+    except (OSError, ValueError) as e:  # no permission, a name too long, a NUL in the name
+        raise fail(f"cannot be read: {getattr(e, 'strerror', None) or e}") from None
+    if kind is None:
+        raise fail("does not exist; expected a scenario file (TOML)")
+    if kind == "folder":
+        raise fail("is a folder; expected a scenario file (TOML)")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        line = data[:e.start].count(b"\n") + 1
+        raise fail(f"not UTF-8 text: byte 0x{data[e.start]:02x} on line {line} (TOML files are "
+                   f"UTF-8)") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise fail(f"not valid TOML: {e}") from None
+    except RecursionError:
+        raise fail("not valid TOML: arrays or tables nested too deeply") from None
+
+
+def load_scenario(path, overrides: Sequence[str] = ()) -> Scenario:
+    """Read, override and check a scenario file (the robot-dependent checks are in ``build``).
+
+    overrides: ``section.key=value`` strings (see ``parse_override``), applied in order."""
+    path = Path(path)
+    return read_scenario(read_document(path), path, overrides)
+
+
+def read_scenario(doc: dict, path, overrides: Sequence[str] = ()) -> Scenario:
+    """The checked Scenario of a TOML document read from ``path`` (named in errors; relative URDF
+    paths start there). ``doc`` is not modified."""
+    path = Path(path)
+    doc, applied = apply_overrides(doc, overrides, path)
+    src = Source(path, applied, SETTINGS_DOMAINS, MOVED_KEYS)
+    s = read_table(Scenario, doc, (), src)
+    s = replace(s, name=s.name or path.stem, path=path, overrides=tuple(applied.items()))
+    _check(s, doc, src)
+    return s
+
+
+# --- overrides ------------------------------------------------------------------------------------
+def parse_override(text: str) -> Tuple[Tuple[str, ...], Any]:
+    """``"plant.mujoco.weld_solref=[0.001, 1.0]"`` -> (("plant", "mujoco", "weld_solref"), [0.001, 1.0]).
+
+    The value is TOML (numbers, true/false, "strings", [lists], {inline tables}); a bare word that
+    is not TOML, such as ``mujoco``, is a string. A list entry is named by its index:
+    ``trajectory.waypoints.0.duration_s=2``."""
+    def fail(message: str) -> ScenarioError:
+        return ScenarioError(f"override {text!r}: {message}")
+
+    if not isinstance(text, str):
+        raise ScenarioError(f"override: expected a string section.key=value, got {show(text)}")
+    name, eq, value = text.partition("=")
+    name, value = name.strip(), value.strip()
+    if not eq:
+        raise fail("expected section.key=value (a TOML value), e.g. plant.step_s=5e-4; no '=' found")
+    if not _OVERRIDE_KEY.fullmatch(name):
+        raise fail(f"expected a key path of names joined by '.' before '=', e.g. plant.step_s, "
+                   f"got {name!r}")
+    if not value:
+        raise fail("expected a value after '=' (TOML syntax, e.g. 5e-4, \"rk4\", [0.002, 1.0])")
+    if "\n" in value or "\r" in value:
+        raise fail("expected a value on one line")
+    try:
+        parsed, problem = tomllib.loads(f"v = {value}"), ""
+    except tomllib.TOMLDecodeError as e:
+        parsed, problem = {}, str(e)
+    except RecursionError:
+        parsed, problem = {}, "nested too deeply"
+    if set(parsed) != {"v"}:  # not TOML, or more than one value ("1 w = 2" cannot pass)
+        if not _BARE_WORD.fullmatch(value):
+            raise fail(f"expected a TOML value (a number, true or false, a \"string\", a [list] or "
+                       f"an {{inline table}}), got {value!r}" + (f": {problem}" if problem else ""))
+        parsed = {"v": value}  # a bare word is a string
+    return tuple(name.split(".")), parsed["v"]
+
+
+def apply_overrides(doc: dict, overrides: Sequence[str], path) -> Tuple[dict, Dict[tuple, str]]:
+    """(the document with the overrides set, {key path: override text}); ``doc`` is not modified
+    (the tables on an override's path are copied)."""
+    if isinstance(overrides, str):
+        overrides = [overrides]  # one override, not its characters
+    overrides = overrides or ()
+    applied: Dict[tuple, str] = {}
+    for text in overrides:
+        names, value = parse_override(text)
+        doc, key = _set(doc, names, value, text, Path(path))
+        applied[key] = text
+    return doc, applied
+
+
+def _set(doc: dict, names: tuple, value: Any, text: str, path: Path):
+    def fail(where: tuple, message: str) -> ScenarioError:
+        return ScenarioError(f"{path}: override {text!r}: {key_name(where, table=True)} {message}")
+
+    root = dict(doc)
+    node: Any = root
+    key: List[Any] = []
+    for i, name in enumerate(names):
+        last = i == len(names) - 1
+        if isinstance(node, list):
+            if not name.isdigit() or int(name) >= len(node):
+                raise fail(tuple(key), f"is a list of {len(node)}; expected an index 0..{len(node) - 1}"
+                                       f", got {name!r}")
+            name = int(name)
+        elif not isinstance(node, dict):
+            raise fail(tuple(key), f"is {show(node)}, not a table: it has no key {name!r}")
+        key.append(name)
+        if last:
+            node[name] = value
+            break
+        child = node[name] if (isinstance(node, list) or name in node) else {}
+        child = dict(child) if isinstance(child, dict) else list(child) if isinstance(child, list) \
+            else child
+        node[name] = child
+        node = child
+    return root, tuple(key)
+
+
+# --- checks of several keys, and keys that have no effect -----------------------------------------
+def resolve_urdf(s: Scenario) -> Path:
+    """The URDF file of a scenario: example-robot-data's, or a path relative to the file."""
+    text = s.robot.urdf
+    if text.startswith(ERD_PREFIX):
+        return example_robot_data_dir() / text[len(ERD_PREFIX):]
+    candidate = Path(text)
+    return candidate if candidate.is_absolute() else Path(s.path).parent / candidate
+
+
+def _present(doc: dict, *names) -> bool:
+    node = doc
+    for n in names:
+        if not isinstance(node, dict) or n not in node:
+            return False
+        node = node[n]
+    return True
+
+
+def _check(s: Scenario, doc: dict, src: Source) -> None:
+    if s.robot.builtin is not None:
+        _check_builtin(s, doc, src)
+    else:
+        _check_urdf_robot(s, doc, src)
+    r = s.robot
+    for j in r.q_locked:
+        if j not in r.locked_joints:
+            raise src.error(("robot", "q_locked"), f"joint {j!r} is not in locked_joints "
+                            f"{list(r.locked_joints)}", also=(("robot", "locked_joints"),))
+    c, p = s.controller, s.plant
+    if c.type == "model_free":
+        for name in ("posture_kp", "posture_kd"):
+            if _present(doc, "controller", name):
+                raise src.error(("controller", name), "has no effect with type = 'model_free' "
+                                "(the model-free controller has no posture task); remove it",
+                                also=(("controller", "type"),))
+        if c.cost != "torque":
+            raise src.error(("controller", "cost"), f"expected 'torque' with type = 'model_free' "
+                            f"(the model-free controller minimises the torque, eq. (13)), got "
+                            f"{c.cost!r}", also=(("controller", "type"),))
+    elif _present(doc, "controller", "model_free"):
+        raise src.error(("controller", "model_free"), f"has no effect with [controller] type = "
+                        f"{c.type!r}; it is used when type = 'model_free'", table=True,
+                        also=(("controller", "type"),))
+    n = round(1.0 / (c.rate_hz * p.step_s))
+    if n < 1 or abs(n * p.step_s * c.rate_hz - 1.0) > 1e-9:
+        raise src.error(("plant", "step_s"), f"expected a step that divides the control period "
+                        f"1/{c.rate_hz:g} s, got {p.step_s:g} s", also=(("controller", "rate_hz"),))
+    solref, solimp = p.mujoco.weld_solref, p.mujoco.weld_solimp
+    if p.type == "mujoco" and solref[0] < 2 * p.step_s:
+        raise src.error(("plant", "mujoco", "weld_solref"), f"expected a time constant >= 2 step_s "
+                        f"= {2 * p.step_s:g} s (MuJoCo's stability limit), got {solref[0]:g} s",
+                        also=(("plant", "step_s"), ("plant", "type")))
+    if max(solimp[:2]) > MUJOCO_MAX_IMPEDANCE:
+        raise src.error(("plant", "mujoco", "weld_solimp"), f"expected d0 and dmax <= "
+                        f"{MUJOCO_MAX_IMPEDANCE} (MuJoCo clips larger values), got {list(solimp)}")
+
+
+def _check_builtin(s: Scenario, doc: dict, src: Source) -> None:
+    what = f"with builtin = {s.robot.builtin!r}"
+    for name in doc.get("robot", {}):
+        if name not in _BUILTIN_ROBOT_KEYS:
+            raise src.error(("robot", name), f"has no effect {what} (the built-in system and its "
+                            f"variant fix the robot); remove it")
+    if "object" in doc:
+        raise src.error(("object",), f"has no effect {what} (the built-in system carries its own "
+                        f"object); remove the table", table=True)
+    t = s.trajectory
+    if _present(doc, "trajectory", "waypoints"):
+        raise src.error(("trajectory", "waypoints"), f"has no effect {what}; the built-in system "
+                        f"follows planar corners (corners, duration_s, closed)")
+    if len(t.corners) < 2:
+        raise src.error(("trajectory", "corners"), f"expected a list of >= 2 corners [x, y, "
+                        f"theta_deg], got {show([list(c) for c in t.corners])}")
+    if t.closed and np.allclose(t.corners[0], t.corners[-1]):
+        raise src.error(("trajectory", "corners"), "the last corner repeats the first; with "
+                        "closed = true the trajectory returns to the first corner by itself")
+    if t.duration_s is None:
+        raise src.error(("trajectory", "duration_s"), "missing; expected a positive number [s]")
+
+
+def _check_urdf_robot(s: Scenario, doc: dict, src: Source) -> None:
+    r, t = s.robot, s.trajectory
+    if r.urdf is None:
+        raise src.error(("robot",), f"expected 'urdf' (a URDF file) or 'builtin' (one of "
+                        f"{list(BUILTINS)})", table=True)
+    if _present(doc, "robot", "variant"):
+        raise src.error(("robot", "variant"), "has no effect with a URDF robot (it chooses the "
+                        "parameters of a built-in system); remove it")
+    for name in ("frame_a", "frame_b"):
+        if getattr(r, name) is None:
+            raise src.error(("robot", name), "missing; expected the name of a grasp frame")
+    urdf = resolve_urdf(s)
+    if not urdf.is_file():
+        raise src.error(("robot", "urdf"), f"expected a URDF file, {urdf} does not exist (use a path "
+                        f"relative to the scenario file or '{ERD_PREFIX}<robot>_description/urdf/"
+                        f"<file>.urdf')")
+    for name in _BUILTIN_TRAJECTORY_KEYS:
+        if _present(doc, "trajectory", name):
+            raise src.error(("trajectory", name), "has no effect with a URDF robot (it belongs to "
+                            "the built-in planar system); use [[trajectory.waypoints]]")
+    if not t.waypoints:
+        got = ", got []" if _present(doc, "trajectory", "waypoints") else ""
+        raise src.error(("trajectory", "waypoints"), f"{'' if got else 'missing; '}expected a "
+                        f"non-empty list of tables [[trajectory.waypoints]]{got}")
+    o = s.object
+    if o is None:
+        raise src.error(("object",), "missing; expected a table with mass and size (or inertia)",
+                        table=True)
+    if (o.size is None) == (o.inertia is None):
+        raise src.error(("object", "size"), "expected exactly one of 'size' (a solid box [m]) and "
+                        "'inertia' (3x3 about the CoM [kg m^2])", also=(("object", "inertia"),))
+    if o.inertia is not None:
+        inertia = np.array(o.inertia)
+        if not np.allclose(inertia, inertia.T, atol=1e-12):
+            raise src.error(("object", "inertia"), f"expected a symmetric matrix, got "
+                                                   f"{inertia.tolist()}")
+        smallest = np.linalg.eigvalsh(inertia)[0]
+        if smallest <= 0:
+            raise src.error(("object", "inertia"), f"expected a positive definite matrix, smallest "
+                                                   f"eigenvalue {smallest:.3g}")
+
+
+def facts(s: Scenario) -> dict:
+    """What a report says about the file itself: name, file, robot, frames, locked joints, the
+    trajectory in words (``bimanual.report.scenario_markdown``)."""
+    t = s.trajectory
+    out = {"name": s.name, "file": str(s.path)}
+    if s.robot.builtin is not None:
+        sides = len(t.corners) if t.closed else len(t.corners) - 1
+        out.update(robot=f"{s.robot.builtin} (built in, variant {s.robot.variant})",
+                   trajectory=f"{sides} planar quintic sides through {len(t.corners)} corners"
+                              + (", closed" if t.closed else ""))
+    else:
+        out.update(robot=resolve_urdf(s).name, frames=(s.robot.frame_a, s.robot.frame_b),
+                   locked_joints=list(s.robot.locked_joints),
+                   trajectory=f"{len(t.waypoints)} quintic SE(3) segments")
+    return out
+
+
+# --- the Setup of a scenario ----------------------------------------------------------------------
+def build(s: Scenario, short: bool = False, check_reach: bool = True):
+    """The ``bimanual.sim.setup.Setup`` of a checked scenario, with the robot-dependent checks:
+    frame and joint names, the initial configuration, every waypoint within reach (``check_reach``).
+    ``short``: the test mode's horizon."""
+    from bimanual.sim.setup import Setup
+    from bimanual.sim.spatial import box_inertia, planar_pose, pose
+    from bimanual.sim.trajectory import PiecewiseQuintic, SE3Quintic
+
+    common = dict(name=s.name, controller=s.controller, plant=s.plant, horizon_s=s.horizon(short),
+                  description=s.description)
+    if s.planar:
+        t = s.trajectory
+        system = paper_planar_system(s.robot.variant)
+        z0 = np.array(getattr(PlanarPaperParameters, s.robot.variant)().object_z0)  # (x, y, theta)
+        corners = np.array(t.corners, dtype=float)  # (m, 3)
+        corners[:, 2] = np.radians(corners[:, 2])
+        if not np.allclose(corners[0], z0, atol=1e-9):
+            start = [float(z0[0]), float(z0[1]), float(np.degrees(z0[2]))]
+            raise s.error(("trajectory", "corners"), f"expected the first corner at the object's "
+                          f"initial pose {start} (theta in deg), got {list(t.corners[0])}")
+        if t.closed:
+            reference = PiecewiseQuintic.closed_loop(corners, t.duration_s)
+        else:
+            n = len(corners) - 1
+            reference = PiecewiseQuintic(corners, np.full(n, t.duration_s / n))
+        return Setup(system=system, q0=np.array(system.reference_configuration),
+                     reference=reference, T_o0=planar_pose(z0), **common)
+
+    r, o = s.robot, s.object
+    urdf = resolve_urdf(s)
+    system = _urdf_system(s, urdf)
+    names = list(system.joint_names)
+    missing = [j for j in names if j not in r.initial_configuration]
+    unknown = [j for j in r.initial_configuration if j not in names]
+    if unknown or missing:
+        raise s.error(("robot", "initial_configuration"), f"expected one value for each free joint "
+                      f"{names}; missing {missing}, unknown {unknown}", table=True)
+    q0 = np.array([r.initial_configuration[j] for j in names])  # (nq)
+    system.gravity = np.array(r.gravity)
+    system.damping = np.full(system.nv, r.damping)
+    T_a, T_b = (np.asarray(T) for T in system.hand_poses(q0))
+    gap = np.linalg.norm(T_a[:3, 3] - T_b[:3, 3])
+    if gap < 1e-3:
+        raise s.error(("robot", "initial_configuration"), f"the two hands coincide ({gap:.2g} m "
+                      f"apart); expected a two-handed grasp", table=True)
+    T_o0 = pose(np.eye(3), 0.5 * (T_a[:3, 3] + T_b[:3, 3]) + np.array(o.com_offset))  # grasp midway
+    inertia = box_inertia(o.mass, o.size) if o.size is not None else np.array(o.inertia)
+    system.object = ObjectModel.from_poses(o.mass, inertia, T_o0, T_a, T_b)
+    system.reference_configuration = q0
+    poses = [T_o0] + [pose(pin.exp3(np.radians(w.rotvec_deg)) @ T_o0[:3, :3],
+                           T_o0[:3, 3] + np.array(w.position)) for w in s.trajectory.waypoints]
+    reference = SE3Quintic(np.array(poses), np.array([w.duration_s for w in s.trajectory.waypoints]))
+    setup = Setup(system=system, q0=q0, reference=reference, T_o0=T_o0, urdf=urdf,
+                  q_locked={j: r.q_locked.get(j, 0.0) for j in r.locked_joints},
+                  object_size=o.size, **common)
+    if check_reach:
+        check_waypoints_reach(s, setup)
+    return setup
+
+
+def _urdf_system(s: Scenario, urdf: Path) -> SystemModel:
+    """The system of the URDF with the scenario's locked joints (the object comes later)."""
+    r = s.robot
+    q_locked = []
+    try:
+        if any(v != 0.0 for v in r.q_locked.values()):
+            # The core takes q_locked as a configuration of the full URDF model (its nq).
+            full = pin.buildModelFromUrdf(str(urdf))
+            q_full = pin.neutral(full)
+            for j, value in r.q_locked.items():
+                if not full.existJointName(j) or full.joints[full.getJointId(j)].nq != 1:
+                    raise s.error(("robot", "q_locked"), f"expected 1-DoF joints of the URDF, "
+                                                         f"got {j!r}")
+                q_full[full.joints[full.getJointId(j)].idx_q] = value
+            q_locked = [q_full]
+        return SystemModel.from_urdf_file(str(urdf), r.frame_a, r.frame_b, TaskSpace.SPATIAL,
+                                          ObjectModel(), list(r.locked_joints), *q_locked)
+    except (BimanualError, RuntimeError, ValueError) as e:
+        if isinstance(e, ScenarioError):
+            raise
+        message = str(e)
+        head, sep, rest = message.partition(":")
+        known = sep and head in ("frame_a", "frame_b", "locked_joints", "q_locked")
+        raise s.error(("robot", head if known else "urdf"), rest.strip() if known else message) \
+            from None
+
+
+def check_waypoints_reach(s: Scenario, setup, tol: float = REACH_TOLERANCE_M,
+                          iters: int = 300) -> List[np.ndarray]:
+    """Solve the closed chain's inverse kinematics at every waypoint (hands at T_o G_i, damped
+    least squares from the previous solution); raise ScenarioError naming the first waypoint whose
+    hands cannot be brought within ``tol`` [m] (or 100 tol [rad]). Returns the configurations.
+    Joint limits are not checked."""
+    from bimanual.sim.kinematics import ClosedChainIk
+
+    ik = ClosedChainIk(setup.system)
+    q = np.array(setup.q0)
+    out = []
+    for i, T_o in enumerate(setup.reference.poses[1:]):
+        res = ik.solve(q, object_pose=T_o, tol=0.1 * tol, max_iter=iters, damping=1e-6,
+                       step_limit=0.2)
+        if res.position_error > tol or res.orientation_error > 100 * tol:
+            raise s.error(("trajectory", "waypoints", i), f"outside the robot's reach: inverse "
+                          f"kinematics leaves the hands {res.position_error:.3g} m and "
+                          f"{res.orientation_error:.3g} rad from their grasp frames (tolerance "
+                          f"{tol:g} m) at the object pose p = {np.round(T_o[:3, 3], 4).tolist()} m")
+        q = res.q
+        out.append(q.copy())
+    return out
