@@ -27,7 +27,7 @@ RUNS = [("baxter_box", "pinocchio"), ("baxter_box", "mujoco"),
 
 
 def simulate(scenario: str, plant: str, out: Path) -> dict:
-    cmd = [sys.executable, "-m", "bimanual.simulate", str(ROOT / "scenarios" / f"{scenario}.toml"),
+    cmd = [sys.executable, "-m", "bimanual.cli", "simulate", str(ROOT / "scenarios" / f"{scenario}.toml"),
            "--plant", plant, "--out", str(out)]
     if (scenario, plant) != ("baxter_box", "mujoco"):
         cmd += ["--no-study", "--no-video"]

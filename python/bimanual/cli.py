@@ -29,35 +29,170 @@ def _example(args: argparse.Namespace) -> int:
     return 0
 
 
+def _output_folder(path: str) -> "Path":
+    """The output folder, created; a path that cannot be one is a bad input, not a traceback."""
+    from pathlib import Path
+
+    from bimanual._core import InvalidArgumentError
+
+    out = Path(path)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".bimanual-write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as e:
+        raise InvalidArgumentError(f"--out: expected a folder that can be written, got {str(out)!r} "
+                                   f"({e.strerror or e})") from None
+    return out
+
+
 def _reproduce(args: argparse.Namespace) -> int:
     """Simulate the study of [Shahbazi] section IV and write figures, summary.json, report.md."""
+    import time
+
+    from tqdm import tqdm
+
+    from bimanual.report import paper as report
+    from bimanual.study import paper
+
+    wall0 = time.perf_counter()
+    settings = paper.variant_settings(args.variant, fast=args.fast)
+    out = _output_folder(args.out)
+    with tqdm(total=paper.plant_steps_of(settings), desc=f"simulate ({args.variant})", unit="step",
+              unit_scale=True, dynamic_ncols=True) as bar:
+        summary, logs = paper.run_variant(settings, progress=bar.update,
+                                          on_run=lambda key: bar.set_postfix_str(key))
+    with tqdm(total=len(report.OUTPUTS), desc="write", unit="file", dynamic_ncols=True) as bar:
+        report.write_all(summary, logs, settings, out, started=wall0,
+                         tick=lambda name: (bar.set_postfix_str(name), bar.update(1)))
+    print(f"wrote {len(report.OUTPUTS)} files to {out}/ in {time.perf_counter() - wall0:.1f} s "
+          f"(see {out / 'report.md'})")
+    return 0
+
+
+def _add_simulate_parser(sub) -> None:
+    from bimanual.sim.settings import PLANTS
+    from bimanual.study.schema import schema_text
+
+    p = sub.add_parser(
+        "simulate", help="run a scenario file (robot, object, trajectory, controller, plant); "
+                         "write figures, summary.json, report.md and an animation",
+        description="Run a scenario file. Its keys:\n\n" + schema_text(),
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("scenario", help="scenario file (TOML), e.g. scenarios/baxter_box.toml")
+    p.add_argument("--out", default=None, help="output folder (default: results/<scenario name>)")
+    p.add_argument("--plant", choices=PLANTS, default=None, help="override the scenario's plant")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="override a key of the file (TOML value, e.g. --set controller.rate_hz=1000 "
+                        "--set plant.mujoco.weld_solref=[0.001,1.0]); repeatable, checked like the file")
+    p.add_argument("--short", action="store_true",
+                   help="test mode: the scenario's short horizon, small animation, no study")
+    p.add_argument("--horizon", type=float, default=None, help="simulated time [s]")
+    p.add_argument("--no-study", action="store_true",
+                   help="skip the MuJoCo weld-stiffness / time-step agreement study")
+    p.add_argument("--no-video", action="store_true", help="skip the animation")
+    p.set_defaults(func=_simulate)
+
+
+def _simulate(args: argparse.Namespace) -> int:
+    """``bimanual simulate``: one scenario through the one closed loop, then its report."""
+    import math
+    import os
     import time
     from pathlib import Path
 
     from tqdm import tqdm
 
-    from bimanual import experiments, report
+    os.environ.setdefault("MUJOCO_GL", "osmesa")  # offscreen rendering without a display
+    from bimanual._core import InvalidArgumentError
+    from bimanual.report import scenario as report
+    from bimanual.sim import metrics, run
+    from bimanual.study import scenario, weld_study
 
     wall0 = time.perf_counter()
-    settings = experiments.variant_settings(args.variant, fast=args.fast)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    total = experiments.plant_steps_of(settings)
-    with tqdm(total=total, desc=f"simulate ({args.variant})", unit="step", unit_scale=True,
+    overrides = list(args.overrides) + ([f"plant.type={args.plant}"] if args.plant else [])
+    s = scenario.load_scenario(args.scenario, overrides)
+    setup = scenario.build(s, short=args.short)
+    if args.horizon is not None:
+        if not (math.isfinite(args.horizon) and args.horizon * setup.controller.rate_hz >= 1 - 1e-9):
+            raise InvalidArgumentError(f"--horizon: expected at least one control period "
+                                       f"({1 / setup.controller.rate_hz:g} s), got {args.horizon!r}")
+        setup.horizon_s = args.horizon
+    out = _output_folder(args.out if args.out else str(Path("results") / s.name))
+    n = int(round(setup.horizon_s / setup.plant.step_s))
+    with tqdm(total=n, desc=f"{s.name} ({setup.plant.type})", unit="step", unit_scale=True,
               dynamic_ncols=True) as bar:
-        summary, logs = experiments.run_variant(
-            settings, progress=bar.update, on_run=lambda key: bar.set_postfix_str(key))
-    with tqdm(total=len(report.OUTPUTS), desc="write", unit="file", dynamic_ncols=True) as bar:
-        report.write_figures(summary, logs, settings, out,
-                             tick=lambda name: (bar.set_postfix_str(name), bar.update(1)))
-        summary["wall_time_s"] = time.perf_counter() - wall0
-        report.write_summary(summary, out)
-        bar.update(1)
-        report.write_report(summary, logs, settings, out, wall_time_s=summary["wall_time_s"])
-        bar.update(1)
-    print(f"wrote {len(report.OUTPUTS)} files to {out}/ in {time.perf_counter() - wall0:.1f} s "
+        log = run(setup, progress=bar.update)
+    summary = {"schema": 2, "scenario": s.name, "scenario_file": str(args.scenario),
+               "overrides": overrides, "short": bool(args.short), "horizon_s": setup.horizon_s,
+               "run": metrics.run_summary(log)}
+    if setup.plant.type == "mujoco" and not args.short and not args.no_study:
+        horizon = min(setup.horizon_s, 2.0)
+        grid = weld_study.grid(setup.controller.rate_hz)
+        with tqdm(total=len(grid), desc="weld stiffness / step study", unit="run") as bar:
+            rows = weld_study.agreement_study(setup, horizon, progress=bar.update)
+        summary["agreement_study"] = {"horizon_s": horizon, "rows": rows}
+    files = report.write_all(summary, log, setup, scenario.facts(s), out, short=args.short,
+                             video=not args.no_video, frames=s.run.gif_frames,
+                             weld_grid={"dmax": weld_study.DMAX, "steps_s": weld_study.STEPS_S},
+                             started=wall0)
+    print(f"wrote {len(files)} files to {out}/ in {summary['wall_time_s']:.1f} s "
           f"(see {out / 'report.md'})")
     return 0
+
+
+# --- bimanual bench: its arguments; the run is bimanual.bench.runner.main ----------------------
+
+
+def _add_bench_parser(sub) -> None:
+    """Registers ``bimanual bench`` (also ``python -m bimanual.bench``) on the subparsers."""
+    import os
+
+    import bimanual.bench
+    from bimanual.bench.workloads import ROBOTS
+
+    p = sub.add_parser(
+        "bench",
+        help="time one control step against QP whole-body control (C++ and Python); print the table",
+        description=bimanual.bench.__doc__.split("\n\n")[0],
+    )
+    p.add_argument("--json", metavar="FILE", help="write the table (and the scaling study) as JSON")
+    p.add_argument("--fast", action="store_true",
+                   help="CI mode: few states and repeats, two chain sizes; checks that every "
+                        "method runs and that tau agrees, not the speed")
+    p.add_argument("--repeats", type=int, default=None,
+                   help="passes through the states per method (default 10, --fast 2)")
+    p.add_argument("--states", type=int, default=None,
+                   help="states per robot (default 300, --fast 20)")
+    p.add_argument("--robots", default=",".join(ROBOTS),
+                   help=f"comma-separated workloads (default {','.join(ROBOTS)})")
+    p.add_argument("--no-scaling", action="store_true", help="skip the scaling study")
+    p.add_argument("--plot", metavar="PNG", default=None,
+                   help="scaling plot (default bench_scaling.png next to --json, or here)")
+    p.add_argument("--no-cpp", action="store_true", help="time the Python rows only")
+    p.add_argument("--binary", metavar="PATH", default=os.environ.get("BIMANUAL_BENCH_BINARY"),
+                   help="a bimanual_bench binary to run (default: BIMANUAL_BENCH_BINARY, else "
+                        "the one installed with the package in bimanual/bin/)")
+    p.add_argument("--jobs", type=int, default=None,
+                   help="no effect, kept so that existing command lines run: the benchmark "
+                        "binary ships with the package, nothing is compiled")
+    p.add_argument("--tsid-python", metavar="PYTHON", default=None,
+                   help="interpreter of a separate environment with TSID (default: "
+                        "BIMANUAL_TSID_PYTHON, else the one --setup-tsid made)")
+    p.add_argument("--setup-tsid", action="store_true",
+                   help="first create or update a separate virtual environment with TSID's "
+                        "binary wheels in the cache folder (downloads ~150 MB from PyPI)")
+    p.set_defaults(func=_bench)
+
+
+def _bench(args: argparse.Namespace) -> int:
+    from bimanual.bench import runner
+
+    return runner.main(args)
+
+
+# --- end of bimanual bench ----------------------------------------------------------------------
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -79,18 +214,20 @@ def main(argv: list[str] | None = None) -> int:
     rp.add_argument("--fast", action="store_true",
                     help="test mode: shorter horizon, fewer sweep points, smaller GIF")
     rp.set_defaults(func=_reproduce)
-    from bimanual import bench, simulate
-
-    simulate.add_parser(sub)
-    bench.add_parser(sub)
+    _add_simulate_parser(sub)
+    _add_bench_parser(sub)
     args = parser.parse_args(argv)
     from bimanual._core import BimanualError
+    from bimanual.sim import SimulationDiverged
 
     try:
         return args.func(args)
     except BimanualError as e:  # a bad input or setting: the message says which; no traceback
         print(f"bimanual {args.command}: error: {e}", file=sys.stderr)
         return 2
+    except SimulationDiverged as e:  # a run that failed physically
+        print(f"bimanual {args.command}: the simulation diverged: {e}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

@@ -9,12 +9,15 @@ point, linear part first; lambda_i is the force of the object on hand i.
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import textwrap
 
-import numpy as np
-import pinocchio as pin
+os.environ.setdefault("MUJOCO_GL", "osmesa")  # before any import of mujoco: offscreen rendering
+
+import numpy as np  # noqa: E402
+import pinocchio as pin  # noqa: E402
 import pytest
 from scipy.linalg import null_space
 

@@ -13,10 +13,12 @@ import numpy as np
 import pytest
 
 import bimanual
-from bimanual import experiments, report
 from bimanual.cli import main
-from bimanual.plant import ClosedChainPlant, PlantSettings
-from bimanual.trajectory import PiecewiseQuintic, rigid_offset_reference
+from bimanual.report import paper as report
+from bimanual.sim.metrics import FORCE_SAMPLING
+from bimanual.sim.pinocchio_plant import check_settings
+from bimanual.sim.settings import PinocchioPlantSettings, PlantSettings
+from bimanual.study import paper
 from conftest import assert_close
 
 RUN_KEYS = {
@@ -28,7 +30,7 @@ RUN_KEYS = {
 RUNS = ("case1", "case2", "model_free_200hz", "model_free_1000hz")
 
 
-@pytest.fixture(scope="module", params=experiments.VARIANTS)
+@pytest.fixture(scope="module", params=paper.VARIANTS)
 def study(request, tmp_path_factory):
     out = tmp_path_factory.mktemp(f"reproduce_{request.param}")
     assert main(["reproduce", "--variant", request.param, "--out", str(out), "--fast"]) == 0
@@ -50,7 +52,7 @@ def test_all_outputs_written(study):
 
 def test_summary_has_every_key_finite(study):
     variant, _, s = study
-    assert s["schema"] == 1 and s["variant"] == variant
+    assert s["schema"] == 2 and s["variant"] == variant
     assert set(RUNS) <= set(s["runs"])
     for key in RUNS:
         run = s["runs"][key]
@@ -112,7 +114,7 @@ def test_full_model_force_matches_the_plant_right_after_the_update(study):
 def test_model_free_prediction_error_falls_with_the_rate(study):
     _, _, s = study
     sweep = sorted(s["rate_sweep"], key=lambda e: e["control_rate_hz"])
-    for sampling in experiments.FORCE_SAMPLING:
+    for sampling in FORCE_SAMPLING:
         errors = np.array([e[f"force_prediction_error_pct_{sampling}"] for e in sweep])  # (rates, 3)
         assert np.all(np.diff(errors, axis=0) < 0), f"{sampling}: {errors}"
     lo, hi = s["runs"]["model_free_200hz"], s["runs"]["model_free_1000hz"]
@@ -120,65 +122,36 @@ def test_model_free_prediction_error_falls_with_the_rate(study):
 
 
 # --- the pieces --------------------------------------------------------------------------------
-def test_plant_force_convention_on_a_static_hold():
-    """The plant's lambda is the force of the object ON each hand, world-aligned, linear first:
-    with the controller's holding torque the object stays put and the hands carry its weight."""
-    system = bimanual.paper_planar_system("paper")
-    plant = ClosedChainPlant(system, PlantSettings())
-    ctrl = bimanual.Controller(system)
-    q0 = system.reference_configuration
-    tau = ctrl.step(q0, np.zeros(6), np.array([0.0, 0.9, 0.0]), np.zeros(3), np.zeros(3))
-    a = plant.forward(tau)
-    assert_close(a, np.zeros(plant.model.nv), 1e-9, "acceleration of a static hold")
-    lam = plant.contact_force
-    assert_close(lam, ctrl.lambda_c, 1e-8, "plant lambda vs controller lambda")
-    weight = system.object.mass * 9.81
-    assert_close(lam[1] + lam[4], -weight, 1e-8, "vertical force of the object on the hands")
-    assert_close(plant.object_pose(), np.array([0.0, 0.9, 0.0]), 1e-12, "object pose at q0")
-    assert plant.closure_position_error < 1e-12
+def test_every_force_metric_carries_the_variants_sampling(study):
+    """The key without a suffix is the variant's own sampling; both suffixes exist."""
+    _, _, s = study
+    for key, run in s["runs"].items():
+        sampling = run["force_sampling"]
+        assert sampling == s["settings"]["force_sampling"]
+        for name in ("motion_force_rms", "squeeze_force_rms", "force_prediction_error_pct",
+                     "force_prediction_error_max_pct", "force_rms_arm_a"):
+            assert run[name] == run[f"{name}_{sampling}"], f"{key}.{name}"
+            assert f"{name}_after_update" in run and f"{name}_end_of_hold" in run
+
+
+def test_first_estimate_choices_are_compared(study):
+    _, _, s = study
+    rows = s["initial_estimate_comparison"]
+    assert {r["initial_estimate"] for r in rows} == {"zero", "static_hold"}
+    assert s["settings"]["model_free_initial_estimate"] == "zero", "the default is named"
+    for r in rows:
+        assert np.all(np.isfinite(r["startup_force_error_max"]))
 
 
 def test_plant_needs_a_positive_proximal_mu():
     with pytest.raises(bimanual.InvalidArgumentError, match="proximal_mu"):
-        PlantSettings(proximal_mu=0.0).validate()
+        check_settings(PlantSettings(pinocchio=PinocchioPlantSettings(proximal_mu=0.0)))
     with pytest.raises(bimanual.InvalidArgumentError, match="step_s"):
-        PlantSettings(step_s=0.01).validate()
-
-
-def test_quintic_reference_rests_at_the_corners_and_differentiates():
-    ref = PiecewiseQuintic.closed_loop(experiments.TRIANGLE, 4.5)
-    for i, t in enumerate((0.0, 1.5, 3.0, 4.5)):
-        z, v, a = ref.sample(t)
-        assert_close(z, np.array(experiments.TRIANGLE[i % 3]), 1e-12, f"corner {i}")
-        assert_close(v, np.zeros(3), 1e-12, f"velocity at corner {i}")
-        assert_close(a, np.zeros(3), 1e-9, f"acceleration at corner {i}")
-    h = 1e-6
-    for t in (0.3, 1.1, 2.2, 3.7):
-        z0, v0, a0 = ref.sample(t)
-        zp, vp, _ = ref.sample(t + h)
-        zm, vm, _ = ref.sample(t - h)
-        assert_close(v0, (zp - zm) / (2 * h), 1e-6, f"v at {t}")
-        assert_close(a0, (vp - vm) / (2 * h), 1e-5, f"vdot at {t}")
-
-
-def test_rigid_offset_reference_differentiates():
-    ref = PiecewiseQuintic.closed_loop(experiments.TRIANGLE, 4.5)
-    offset = np.array([0.1, -0.08, 0.2])
-
-    def point(t):
-        return rigid_offset_reference(*ref.sample(t), offset)
-
-    h = 1e-6
-    for t in (0.4, 2.0, 3.3):
-        z, v, a = point(t)
-        zp, vp, _ = point(t + h)
-        zm, vm, _ = point(t - h)
-        assert_close(v, (zp - zm) / (2 * h), 1e-6, f"offset v at {t}")
-        assert_close(a, (vp - vm) / (2 * h), 1e-5, f"offset vdot at {t}")
+        check_settings(PlantSettings(step_s=0.01))
 
 
 def test_authors_settings_build_the_authors_system():
-    mine = experiments.authors_settings().system()
+    mine = paper.variant_settings("authors").system()
     core = bimanual.paper_planar_system("authors")
     assert_close(mine.reference_configuration, core.reference_configuration, 0, "q0")
     assert_close(mine.damping, core.damping, 0, "damping")
@@ -192,4 +165,4 @@ def test_authors_settings_build_the_authors_system():
 
 def test_unknown_variant_lists_the_choices():
     with pytest.raises(bimanual.InvalidArgumentError, match="paper"):
-        experiments.variant_settings("printed")
+        paper.variant_settings("printed")

@@ -18,6 +18,7 @@ The model is built from the scenario's URDF (robot and controller share only the
 
 from __future__ import annotations
 
+import os
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -28,6 +29,7 @@ from bimanual._core import InvalidArgumentError, TaskSpace
 from bimanual.sim.spatial import quaternion_wxyz
 from bimanual.systems import example_robot_data_dir, to_pinocchio
 
+os.environ.setdefault("MUJOCO_GL", "osmesa")  # offscreen rendering without a display
 try:
     import mujoco
 except ImportError as e:  # pragma: no cover - depends on the environment
