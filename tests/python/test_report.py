@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from bimanual._core import InvalidArgumentError
 from bimanual.report import animation, paper as paper_report, paper_markdown, scenario as scenario_report
 from bimanual.report import scenario_figures, scenario_markdown
 from bimanual.report.style import num, rate_label
@@ -130,15 +131,11 @@ def test_first_estimate_section_names_the_default_and_both_choices(study):
 @pytest.fixture(scope="module")
 def baxter():
     from bimanual.sim import run
-    from bimanual.study.scenario import build, load_scenario
+    from bimanual.study.scenario import build, facts, load_scenario
 
     s = load_scenario(ROOT / "scenarios" / "baxter_box.toml")
     setup = build(s, short=True, check_reach=False)
-    log = run(setup, horizon_s=HORIZON_S)
-    facts = {"name": s.name, "file": "scenarios/baxter_box.toml", "robot": "baxter.urdf",
-             "frames": (s.robot.frame_a, s.robot.frame_b), "locked_joints": list(s.robot.locked_joints),
-             "trajectory": f"{len(s.trajectory.waypoints)} quintic SE(3) segments"}
-    return setup, log, facts
+    return setup, run(setup, horizon_s=HORIZON_S), facts(s)
 
 
 def _scenario_summary(log) -> dict:
@@ -204,7 +201,8 @@ def test_fallback_figure_is_readable(baxter):
     w, h = fig.get_size_inches() * fig.dpi
     assert w >= 600 and h >= 450
     spans = np.array([np.ptp(ax.get_xlim()), np.ptp(ax.get_ylim()), np.ptp(ax.get_zlim())])
-    assert np.allclose(ax.get_box_aspect() / np.linalg.norm(ax.get_box_aspect()), spans / np.linalg.norm(spans))
+    aspect = np.asarray(ax.get_box_aspect())
+    assert np.allclose(aspect / np.linalg.norm(aspect), spans / np.linalg.norm(spans))
     assert (ax.get_xlabel(), ax.get_ylabel(), ax.get_zlabel()) == ("x [m]", "y [m]", "z [m]")
     animation.plt.close(fig)
 
@@ -213,7 +211,8 @@ def test_scenario_markdown_sections_without_a_study(baxter):
     setup, log, facts = baxter
     summary = _scenario_summary(log)
     text = scenario_markdown.build(summary, log, setup, facts, ["tracking.png"], SETTLE_S)
-    assert text.startswith("# `bimanual simulate scenarios/baxter_box.toml`")
+    assert text.startswith(f"# `bimanual simulate {facts['file']}`")
+    assert f"hands `{facts['frames'][0]}` = a" in text and facts["locked_joints"][0] in text
     assert "## MuJoCo's welds" not in text and "](tracking.png)" in text
     assert "| a: f_x | a: f_y | a: f_z | a: m_x | a: m_y | a: m_z | b: f_x |" in text
 
@@ -240,7 +239,7 @@ def test_mp4_needs_ffmpeg(tmp_path):
     if animation.ffmpeg_available():
         pytest.skip("ffmpeg is installed")
     fig = animation.plt.figure()
-    with pytest.raises(ValueError, match="needs ffmpeg"):
+    with pytest.raises(InvalidArgumentError, match="needs ffmpeg"):
         animation.save_animation(fig, lambda i: (), 2, tmp_path / "x.mp4", 10, 50)
     animation.plt.close(fig)
 
@@ -249,6 +248,18 @@ def test_layers_point_down_and_modules_stay_small():
     src = ROOT / "python" / "bimanual"
     for layer in ("sim", "study"):
         for f in (src / layer).glob("*.py"):
-            assert "bimanual.report" not in f.read_text(), f"{f.name} imports the report layer"
+            imports = re.findall(r"^\s*(?:from|import) bimanual\.report\b", f.read_text(), re.M)
+            assert not imports, f"{layer}/{f.name} imports the report layer"
     for f in (src / "report").glob("*.py"):
         assert len(f.read_text().splitlines()) <= 400, f.name
+
+
+def test_mujoco_frames_have_the_asked_size(baxter):
+    """The real offscreen renderer, where this machine has an OpenGL context for MUJOCO_GL."""
+    setup, log, _ = baxter
+    idx = animation.frame_indices(len(log.t), 2)
+    try:
+        images = animation.mujoco_frames(log, setup, idx, (64, 48))
+    except Exception as e:  # noqa: BLE001 - no OpenGL here
+        pytest.skip(f"MuJoCo cannot render here: {type(e).__name__}")
+    assert len(images) == len(idx) and images[0].shape == (48, 64, 3)

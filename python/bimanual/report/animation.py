@@ -18,6 +18,7 @@ import pinocchio as pin
 from matplotlib import animation
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
+from bimanual._core import InvalidArgumentError
 from bimanual.report.style import num, plt, subplots
 from bimanual.sim.log import Log
 from bimanual.sim.setup import Setup
@@ -52,16 +53,17 @@ def ffmpeg_available() -> bool:
 
 def save_animation(fig, update, n_frames: int, path: Path, fps: float, dpi: float) -> None:
     """Draw ``update(i)`` for i < n_frames into ``path``: .gif with PillowWriter, .mp4 with
-    FFMpegWriter (ValueError when ffmpeg is not installed). Closes nothing."""
+    FFMpegWriter (InvalidArgumentError when ffmpeg is not installed). Closes nothing."""
     path = Path(path)
     if path.suffix == ".gif":
         writer = animation.PillowWriter(fps=fps)
     elif path.suffix == ".mp4":
         if not ffmpeg_available():
-            raise ValueError(f"{path.name}: an MP4 needs ffmpeg, which matplotlib does not find")
+            raise InvalidArgumentError(f"{path.name}: an MP4 needs ffmpeg, which matplotlib does not "
+                                       "find; write a .gif instead")
         writer = animation.FFMpegWriter(fps=fps)
     else:
-        raise ValueError(f"{path.name}: expected a .gif or .mp4 file")
+        raise InvalidArgumentError(f"path: expected a .gif or .mp4 file, got {path.name!r}")
     anim = animation.FuncAnimation(fig, update, frames=n_frames, init_func=lambda: (), blit=False,
                                    repeat=False, cache_frame_data=False)
     anim.save(str(path), writer=writer, dpi=dpi)
@@ -110,7 +112,7 @@ def box_corners(T: np.ndarray, size) -> np.ndarray:
 
 
 _FACES = ((0, 1, 3, 2), (4, 5, 7, 6), (0, 1, 5, 4), (2, 3, 7, 6), (0, 2, 6, 4), (1, 3, 7, 5))
-_OUTLINE = (0, 1, 3, 2, 0)  # the box's bottom face, z = -size/2, drawn in the plane
+_OUTLINE = (0, 4, 6, 2, 0)  # the face z = -size/2: what the plane shows
 
 
 # --- the planar study: motion.gif --------------------------------------------------------------
@@ -131,7 +133,8 @@ def planar_motion(log: Log, system, reference, path: Path, frames: int, dpi: int
     stamp = ax.text(0.02, 0.96, "", transform=ax.transAxes, va="top")
     points = np.vstack([p for q in log.q[:: max(len(log.t) // 50, 1)] for p in skel.arms(q)])
     lo, hi = points[:, :2].min(axis=0), points[:, :2].max(axis=0)
-    lo, hi = np.minimum(lo, ref[:, :2].min(axis=0)) - 0.15, np.maximum(hi, ref[:, :2].max(axis=0)) + 0.15
+    lo = np.minimum(lo, ref[:, :2].min(axis=0)) - 0.15
+    hi = np.maximum(hi, ref[:, :2].max(axis=0)) + 0.15
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(min(lo[1], -0.1), hi[1])
     ax.set_aspect("equal")

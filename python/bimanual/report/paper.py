@@ -16,9 +16,9 @@ OUTPUTS = FIGURES + ("motion.gif", "summary.json", "report.md")
 
 def write_motion(logs: dict, settings, out: Path) -> str:
     """motion.gif: case 1's arms and object along the triangle."""
-    animation.planar_motion(logs["case1"], settings.system(), settings.reference(), Path(out) / "motion.gif",
-                            settings.gif_frames, settings.gif_dpi,
-                            f"case 1, variant '{settings.name}': the arms carry the object along the triangle")
+    title = f"case 1, variant '{settings.name}': the arms carry the object along the triangle"
+    animation.planar_motion(logs["case1"], settings.system(), settings.reference(),
+                            Path(out) / "motion.gif", settings.gif_frames, settings.gif_dpi, title)
     return "motion.gif"
 
 

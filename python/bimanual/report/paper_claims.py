@@ -102,10 +102,11 @@ def _rows(s: Study, summary: dict, logs: dict) -> list[tuple[str, str, str, str]
                  f"{num(c2['torque_sq_mean'])} N² m², {num(100 * (1 - ratio))} % smaller in case 1); case 1 "
                  f"smaller or equal at {num(frac)} % of the steps", status))
     lo, hi = s.runs[s.mf_keys[0]], s.runs[s.mf_keys[-1]]
-    ok = max(lo["tracking_error_max"][:2]) < TRACKING_OK_M and max(hi["tracking_error_max"][:2]) < TRACKING_OK_M
+    ok = max(*lo["tracking_error_max"][:2], *hi["tracking_error_max"][:2]) < TRACKING_OK_M
     rows.append(("model-free tracking (Fig. 8)", "the model-free tracking error remains remarkably small",
-                 f"max error at {rate_label(lo['control_rate_hz'])}: {planar_error(lo['tracking_error_max'])}; "
-                 f"at {rate_label(hi['control_rate_hz'])}: {planar_error(hi['tracking_error_max'])}",
+                 f"max error at {rate_label(lo['control_rate_hz'])}: "
+                 f"{planar_error(lo['tracking_error_max'])}; at {rate_label(hi['control_rate_hz'])}: "
+                 f"{planar_error(hi['tracking_error_max'])}",
                  f"{YES if ok else NO} (< {num(1000 * TRACKING_OK_M)} mm)"))
     measured = []
     for rate, printed in _claims_by_rate(claims):
@@ -116,9 +117,10 @@ def _rows(s: Study, summary: dict, logs: dict) -> list[tuple[str, str, str, str]
         (w_rms, c_rms), (w_max, c_max) = _worst_both(rec, s.sampling)
         measured.append((rate, printed, w_rms, w_max, c_rms, c_max))
         hit = [m for m, w in (("RMS-based", w_rms), ("max-based", w_max)) if _close(w, printed)]
-        rows.append((f"{num(printed)} % at {rate_label(rate)} (Fig. 9)",
-                     f"the worst force prediction error is {num(printed)} % at {rate_label(rate)} (metric not stated)",
-                     f"worst component {num(w_rms)} % ({c_rms}, RMS-based), {num(w_max)} % ({c_max}, max-based); {at}",
+        where = f"{num(printed)} % at {rate_label(rate)}"
+        rows.append((f"{where} (Fig. 9)", f"the worst force prediction error is {where} (metric not stated)",
+                     f"worst component {num(w_rms)} % ({c_rms}, RMS-based), {num(w_max)} % ({c_max}, "
+                     f"max-based); {at}",
                      f"{YES} ({', '.join(hit)}, within {num(100 * NUMBER_OK_REL)} %)" if hit else
                      f"{NO} (off by more than {num(100 * NUMBER_OK_REL)} %)"))
     if measured:
@@ -126,8 +128,8 @@ def _rows(s: Study, summary: dict, logs: dict) -> list[tuple[str, str, str, str]
         n_y = sum(c == comp for c in comps)
         status = YES if n_y == len(comps) else (PARTLY if n_y else NO)
         rows.append(("worst component (Fig. 9)", f"the least accuracy is in the {comp} component",
-                     "; ".join(f"{rate_label(m[0])}: {m[4]} (RMS-based), {m[5]} (max-based)" for m in measured)
-                     + f"; {at}", status))
+                     "; ".join(f"{rate_label(m[0])}: {m[4]} (RMS-based), {m[5]} (max-based)"
+                               for m in measured) + f"; {at}", status))
     if len(measured) > 1:
         (r0, p0, a0, b0, *_), (r1, p1, a1, b1, *_) = measured[0], measured[-1]
         paper_ratio, rms_ratio, max_ratio = p0 / p1, a0 / a1, b0 / b1

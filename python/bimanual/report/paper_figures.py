@@ -18,11 +18,11 @@ from bimanual.report.style import (
     SAMPLING_TEXT,
     force_components,
     force_names,
+    force_unit,
     num,
-    plt,
-    subplots,
     rate_label,
     save,
+    subplots,
     tex,
 )
 from bimanual.sim.log import Log
@@ -43,7 +43,7 @@ FIGURES = (FIG3, FIG4, FIG5, FIG6, FIG7, FIG8, FIG9, RATE, STARTUP)
 STARTUP_WINDOW_S = 0.5
 RATE_COLORS = ("tab:red", "tab:purple", "tab:cyan", "tab:olive")
 ESTIMATE_STYLE = {"zero": ("tab:red", "-"), "static_hold": ("tab:blue", "--")}
-FORCE_LABELS = tuple(f"{tex(n)} [{'N' if n.startswith('f') else 'N m'}]" for n in force_components(3))
+FORCE_LABELS = tuple(f"{tex(n)} [{force_unit(n)}]" for n in force_components(3))
 
 
 def model_free_keys(summary: dict) -> list[str]:

@@ -18,7 +18,9 @@ from bimanual.report.paper_claims import Study
 from bimanual.report.paper_figures import (
     FIG3, FIG4, FIG5, FIG6, FIG7, FIG8, FIG9, FIGURES, RATE, STARTUP, STARTUP_WINDOW_S,
 )
-from bimanual.report.style import COMPONENTS, SAMPLING_TEXT, num, planar_error, rate_label, vec, worst
+from bimanual.report.style import (
+    COMPONENTS, SAMPLING_TEXT, num, planar_error, rate_label, table, vec, worst,
+)
 from bimanual.study import paper
 from bimanual.study.paper_record import FORCE_SAMPLING, STARTUP_S
 
@@ -44,36 +46,46 @@ def _deg(xs) -> str:
 
 def setting_rows(st: dict) -> list[tuple[str, tuple, str]]:
     """(label, settings keys, value) of the setup table."""
-    p = st["plant"]
+    p, z0 = st["plant"], st["object_z0"]
     corners = " → ".join(f"({num(c[0])} m, {num(c[1])} m, {num(math.degrees(c[2]))}°)"
                          for c in (*st["corners"], st["corners"][0]))
+    m_bar = (f"diag({num(st['model_free_mass'])} kg, {num(st['model_free_mass'])} kg, "
+             f"{num(st['model_free_inertia'][2])} kg m²), midway between the grasp points")
+    plant = (f"{p['integrator']}, step {num(p['step_s'] * 1e3)} ms ({num(1 / p['step_s'])} Hz); Baumgarte "
+             f"K_p = {num(p['baumgarte_kp'])} 1/s², K_d = {num(p['baumgarte_kd'])} 1/s; "
+             f"proximal μ = {num(p['proximal_mu'])}")
     return [
-        ("arm bases (a, b)", ("base_x_a", "base_x_b"), f"({num(st['base_x_a'])}, 0) m, ({num(st['base_x_b'])}, 0) m"),
+        ("arm bases (a, b)", ("base_x_a", "base_x_b"),
+         f"({num(st['base_x_a'])}, 0) m, ({num(st['base_x_b'])}, 0) m"),
         ("q0 (arm a, then b)", ("q0",), _deg(st["q0"])),
         ("link masses", ("link_mass",), f"{vec(st['link_mass'])} kg"),
-        ("masses the links' I_zz are computed with", ("link_inertia_mass",), f"{vec(st['link_inertia_mass'])} kg"),
-        ("link lengths, width", ("link_length", "link_width"), f"{vec(st['link_length'])} m, w = {num(st['link_width'])} m"),
-        ("object", ("object_mass", "object_izz"), f"m_o = {num(st['object_mass'])} kg, I_zz,o = {num(st['object_izz'])} kg m²"),
-        ("object pose at q0", ("object_z0",), f"({num(st['object_z0'][0])} m, {num(st['object_z0'][1])} m, "
-                                              f"{num(math.degrees(st['object_z0'][2]))}°)"),
+        ("masses the links' I_zz are computed with", ("link_inertia_mass",),
+         f"{vec(st['link_inertia_mass'])} kg"),
+        ("link lengths, width", ("link_length", "link_width"),
+         f"{vec(st['link_length'])} m, w = {num(st['link_width'])} m"),
+        ("object", ("object_mass", "object_izz"),
+         f"m_o = {num(st['object_mass'])} kg, I_zz,o = {num(st['object_izz'])} kg m²"),
+        ("object pose at q0", ("object_z0",),
+         f"({num(z0[0])} m, {num(z0[1])} m, {num(math.degrees(z0[2]))}°)"),
         ("gravity (along −y)", ("gravity",), f"{num(st['gravity'])} m/s²"),
         ("joint damping (model and plant)", ("damping",), f"{num(st['damping'])} N m s/rad"),
         ("reference corners", ("corners",), corners),
-        ("reference duration (three equal sides)", ("duration_s",), f"{num(st['duration_s'])} s, quintic segments"),
-        ("object PD gains of eq. (21)", ("kp", "kd"), f"k_p = {num(st['kp'])} 1/s², k_d = {num(st['kd'])} 1/s"),
-        ("control rate of cases 1 and 2", ("control_rate_hz",), f"{num(st['control_rate_hz'])} Hz, zero-order hold"),
-        ("model-free: loop rates", ("model_free_rates_hz",), ", ".join(rate_label(r) for r in st["model_free_rates_hz"])),
-        ("model-free: M̄_o, CoM", ("model_free_mass", "model_free_inertia"),
-         f"diag({num(st['model_free_mass'])} kg, {num(st['model_free_mass'])} kg, "
-         f"{num(st['model_free_inertia'][2])} kg m²), midway between the grasp points"),
+        ("reference duration (three equal sides)", ("duration_s",),
+         f"{num(st['duration_s'])} s, quintic segments"),
+        ("object PD gains of eq. (21)", ("kp", "kd"),
+         f"k_p = {num(st['kp'])} 1/s², k_d = {num(st['kd'])} 1/s"),
+        ("control rate of cases 1 and 2", ("control_rate_hz",),
+         f"{num(st['control_rate_hz'])} Hz, zero-order hold"),
+        ("model-free: loop rates", ("model_free_rates_hz",),
+         ", ".join(rate_label(r) for r in st["model_free_rates_hz"])),
+        ("model-free: M̄_o, CoM", ("model_free_mass", "model_free_inertia"), m_bar),
         ("model-free: delay L", ("delay_steps",), f"{st['delay_steps']} control period(s)"),
         ("model-free: q̈(t − L) in eq. (19)", ("tde_acceleration",), TDE_TEXT[st["tde_acceleration"]]),
         ("model-free: H before the first estimate", ("model_free_initial_estimate",),
          f"`{st['model_free_initial_estimate']}`"),
-        ("plant force compared with the prediction", ("force_sampling",), SAMPLING_TEXT[st["force_sampling"]]),
-        ("plant", ("plant",), f"{p['integrator']}, step {num(p['step_s'] * 1e3)} ms ({num(1 / p['step_s'])} Hz); "
-                              f"Baumgarte K_p = {num(p['baumgarte_kp'])} 1/s², K_d = {num(p['baumgarte_kd'])} 1/s; "
-                              f"proximal μ = {num(p['proximal_mu'])}"),
+        ("plant force compared with the prediction", ("force_sampling",),
+         SAMPLING_TEXT[st["force_sampling"]]),
+        ("plant", ("plant",), plant),
     ]
 
 
@@ -94,8 +106,7 @@ def section_setup(summary: dict) -> list[str]:
     st, assumed = summary["settings"], set(summary["assumed_settings"])
     printed = json.loads(json.dumps(paper.settings_dict(paper.variant_settings("paper"))))
     plain = json.loads(json.dumps(st))  # tuples and lists compare alike
-    L = ["## Setup", "", VARIANT_TEXT[summary["variant"]], "", "| setting | value | source |",
-         "| --- | --- | --- |"]
+    rows = []
     for label, keys, value in setting_rows(st):
         if assumed & set(keys):
             source = "**assumption** (the paper does not print it)"
@@ -103,48 +114,50 @@ def section_setup(summary: dict) -> list[str]:
             source = "printed, **changed** in this variant"
         else:
             source = "printed (section IV)"
-        L.append(f"| {label} | {value} | {source} |")
-    L += [f"| simulated horizon | {num(st['horizon_s'] if st['horizon_s'] is not None else st['duration_s'])} s "
-          "| study setting |",
-          f"| rate sweep | {', '.join(num(r) for r in st['sweep_rates_hz'])} Hz | study setting |", "",
-          "The plant does not reuse the controller's formulation: it is Pinocchio's constrained forward "
-          "dynamics (`constraintDynamics`, proximal KKT solve) of a larger model — the two arms plus the "
-          "object as a body of its own on a planar joint — welded to both hands by two 6D rigid "
-          "constraints placed by the grasp frames. The controller's torque is held between its updates; "
-          "the plant reports the contact forces (force of the object on each hand, world-aligned at the "
-          "grasp point) and the closure error of the welds.", ""]
-    return L
+        rows.append((label, value, source))
+    horizon = st["horizon_s"] if st["horizon_s"] is not None else st["duration_s"]
+    rows += [("simulated horizon", f"{num(horizon)} s", "study setting"),
+             ("rate sweep", ", ".join(num(r) for r in st["sweep_rates_hz"]) + " Hz", "study setting")]
+    return ["## Setup", "", VARIANT_TEXT[summary["variant"]], "",
+            *table(("setting", "value", "source"), rows), "",
+            "The plant does not reuse the controller's formulation: it is Pinocchio's constrained forward "
+            "dynamics (`constraintDynamics`, proximal KKT solve) of a larger model — the two arms plus the "
+            "object as a body of its own on a planar joint — welded to both hands by two 6D rigid "
+            "constraints placed by the grasp frames. The controller's torque is held between its "
+            "updates; the plant reports the contact forces (force of the object on each hand, "
+            "world-aligned at the grasp point) and the closure error of the welds.", ""]
 
 
 def section_definitions(s: Study, settings) -> list[str]:
-    system = settings.system()
-    mid = 0.5 * (np.asarray(system.object.grasp_a)[:2, 3] + np.asarray(system.object.grasp_b)[:2, 3])
+    o = settings.system().object
+    mid = 0.5 * (np.asarray(o.grasp_a)[:2, 3] + np.asarray(o.grasp_b)[:2, 3])
     mid = np.where(np.abs(mid) < 1e-12, 0.0, mid)  # exact zeros print as 0
     lo = s.runs[s.mf_keys[0]]
     excluded = lo["prediction_steps_excluded"]
     steps = "the first control step" if excluded == 1 else f"the first {excluded} control steps"
+    at = SAMPLING_TEXT[s.sampling]
     return [
         "## Definitions", "",
         "- **Tracking error**: z_o,des(t_k) − z_o(t_k) at the control instants t_k, with z_o the pose of "
-        "the plant's object body (its CoM frame), the angle difference wrapped. `tracking_error_max` is "
-        "the largest absolute value over time, `tracking_error_rms` the RMS.",
-        f"- **Model-free tracking**: the model-free controller tracks the CoM it assumes (midway between the "
-        f"grasp points, {vec(1000 * mid)} mm from the true CoM in the object frame), on the triangle "
-        "carried rigidly onto that point. The reported error is that of the true CoM against the "
-        "triangle, as for cases 1 and 2; the assumed point's own error peaks at "
+        "the plant's object body (its CoM frame), the angle difference wrapped. `tracking_error_max` "
+        "is the largest absolute value over time, `tracking_error_rms` the RMS.",
+        "- **Model-free tracking**: the model-free controller tracks the CoM it assumes (midway between "
+        f"the grasp points, {vec(1000 * mid)} mm from the true CoM in the object frame), on the "
+        "triangle carried rigidly onto that point. The reported error is that of the true CoM against "
+        "the triangle, as for cases 1 and 2; the assumed point's own error peaks at "
         f"{planar_error(lo['controlled_point_tracking_error_max'])} at {rate_label(lo['control_rate_hz'])}.",
         "- **Force prediction error** (arm a, the right arm of Figs. 4, 5, 9; per component x, y, θ): "
         "`force_prediction_error_pct` = 100·RMS(λ̂ − λ)/RMS(λ) and `force_prediction_error_max_pct` = "
-        "100·max|λ̂ − λ|/max|λ| over the control steps. λ̂ is the controller's force at t_k (full model: "
-        "eqs. (12), (2); model-free: eq. (14)); λ is the plant's force, sampled either **right after the "
-        "torque update** (the state of t_k under the new torque) or **at the end of the hold interval** "
-        "(the state of t_(k+1), still under the torque of t_k). Keys without a suffix carry this "
-        f"variant's sampling, **{SAMPLING_TEXT[s.sampling]}**; `_after_update` / `_end_of_hold` give both. "
-        f"The model-free runs leave out {steps}, before the delayed estimate exists.",
+        "100·max|λ̂ − λ|/max|λ| over the control steps. λ̂ is the controller's force at t_k (full "
+        "model: eqs. (12), (2); model-free: eq. (14)); λ is the plant's force, sampled either **right "
+        "after the torque update** (the state of t_k under the new torque) or **at the end of the hold "
+        "interval** (the state of t_(k+1), still under the torque of t_k). Keys without a suffix carry "
+        f"this variant's sampling, **{at}**; `_after_update` / `_end_of_hold` give both. The "
+        f"model-free runs leave out {steps}, before the delayed estimate exists.",
         "- **Torque**: `torque_sq_mean` is the mean over control steps of τᵀτ [N² m²]. **Force split** "
-        f"(Figs. 6, 7): λ_m, λ_s of eq. (16) of the plant's force sampled {SAMPLING_TEXT[s.sampling]}, "
-        "RMS over time per component of [λ_a; λ_b]; the controller's own split is "
-        "`predicted_motion_force_rms` / `predicted_squeeze_force_rms`.", ""]
+        f"(Figs. 6, 7): λ_m, λ_s of eq. (16) of the plant's force sampled {at}, RMS over time per "
+        "component of [λ_a; λ_b]; the controller's own split is `predicted_motion_force_rms` / "
+        "`predicted_squeeze_force_rms`.", ""]
 
 
 def section_figures(s: Study) -> list[str]:
@@ -157,10 +170,10 @@ def section_figures(s: Study) -> list[str]:
         FIG7: f"Fig. 7 — RMS of the squeeze force, both cases; the plant's force sampled {at}.",
         FIG8: "Fig. 8 — model-free tracking error of the true CoM.",
         FIG9: "Fig. 9 — model-free force prediction error of arm a, both sampling instants.",
-        RATE: "Model-free force prediction error against the loop rate, both sampling instants; the stars "
-              "are the paper's two numbers (its metric is not stated).",
-        STARTUP: f"Model-free start-up, first {num(STARTUP_WINDOW_S)} s, with each first estimate: arm a's "
-                 f"force prediction error (λ sampled {at}) and the CoM's position error.",
+        RATE: "Model-free force prediction error against the loop rate, both sampling instants; the "
+              "stars are the paper's two numbers (its metric is not stated).",
+        STARTUP: f"Model-free start-up, first {num(STARTUP_WINDOW_S)} s, with each first estimate: arm "
+                 f"a's force prediction error (λ sampled {at}) and the CoM's position error.",
     }
     L = ["## Figures", ""]
     for name in FIGURES:
@@ -170,18 +183,17 @@ def section_figures(s: Study) -> list[str]:
 
 def section_rate_sweep(summary: dict) -> list[str]:
     sweep = summary["rate_sweep"]
-    L = ["## Force prediction error against the loop rate (model-free, arm a)", "",
-         "| rate | RMS-based, after update [%] (x, y, θ) | RMS-based, end of hold [%] | max-based, after "
-         "update [%] | max-based, end of hold [%] | max tracking error |", "| --- | --- | --- | --- | --- | --- |"]
-    for e in sweep:
-        L.append(f"| {rate_label(e['control_rate_hz'])} | {vec(e['force_prediction_error_pct_after_update'])} | "
-                 f"{vec(e['force_prediction_error_pct_end_of_hold'])} | "
-                 f"{vec(e['force_prediction_error_max_pct_after_update'])} | "
-                 f"{vec(e['force_prediction_error_max_pct_end_of_hold'])} | {planar_error(e['tracking_error_max'])} |")
-    rates = np.array([e["control_rate_hz"] for e in sweep])
+    header = ("rate", "RMS-based, after update [%] (x, y, θ)", "RMS-based, end of hold [%]",
+              "max-based, after update [%]", "max-based, end of hold [%]", "max tracking error")
+    rows = [(rate_label(e["control_rate_hz"]),
+             *(vec(e[f"force_prediction_error{m}_pct_{t}"]) for m in ("", "_max") for t in FORCE_SAMPLING),
+             planar_error(e["tracking_error_max"])) for e in sweep]
+    L = ["## Force prediction error against the loop rate (model-free, arm a)", "", *table(header, rows)]
+    rates = np.log([e["control_rate_hz"] for e in sweep])
     if len(rates) > 1:
-        slope = {m: float(np.polyfit(np.log(rates), np.log([max(e[f"force_prediction_error_pct_{m}"])
-                                                            for e in sweep]), 1)[0]) for m in FORCE_SAMPLING}
+        worst_pct = {t: np.log([max(e[f"force_prediction_error_pct_{t}"]) for e in sweep])
+                     for t in FORCE_SAMPLING}
+        slope = {t: float(np.polyfit(rates, y, 1)[0]) for t, y in worst_pct.items()}
         L += ["", f"A power law fitted to the worst component (RMS-based) gives error ∝ "
                   f"rate^{num(slope['after_update'], 2)} right after the update and ∝ "
                   f"rate^{num(slope['end_of_hold'], 2)} at the end of the hold (−1: first order in the "
@@ -195,90 +207,91 @@ def section_sampling(s: Study, summary: dict) -> list[str]:
     after = worst(c1["force_prediction_error_max_pct_after_update"])
     end_rms, end_max = (worst(c1[f"force_prediction_error{m}_pct_end_of_hold"]) for m in ("", "_max"))
     L = ["## What the sampling instant changes, and why", "",
-         f"- **Right after the update** the plant's force and the prediction belong to the same state and "
-         f"torque; they differ only through the acceleration, λ̂ − λ = C M (q̈_des − q̈). With the object's "
-         f"model the plant realises q̈_des: case 1's prediction matches the plant to {num(after[0])} % "
-         f"({after[1]}, max-based). For the model-free controller the error right after the update comes "
-         "from the time-delay estimate, H(t) − H(t − L) ≈ Ḣ L: first order in the period.",
-         f"- **At the end of the hold** the state has moved for one period under a torque that no longer "
-         f"changes, and the force drifts with it (≈ λ̇ T), which a prediction made at t_k cannot see. This "
-         f"part exists even with the exact model: case 1 shows {num(end_rms[0])} % ({end_rms[1]}, RMS-based) "
-         f"and {num(end_max[0])} % ({end_max[1]}, max-based) at {rate_label(c1['control_rate_hz'])}."]
+         "- **Right after the update** the plant's force and the prediction belong to the same state "
+         "and torque; they differ only through the acceleration, λ̂ − λ = C M (q̈_des − q̈). With the "
+         f"object's model the plant realises q̈_des: case 1's prediction matches the plant to "
+         f"{num(after[0])} % ({after[1]}, max-based). For the model-free controller the error right "
+         "after the update comes from the time-delay estimate, H(t) − H(t − L) ≈ Ḣ L: first order in "
+         "the period.",
+         "- **At the end of the hold** the state has moved for one period under a torque that no longer "
+         "changes, and the force drifts with it (≈ λ̇ T), which a prediction made at t_k cannot see. "
+         f"This part exists even with the exact model: case 1 shows {num(end_rms[0])} % ({end_rms[1]}, "
+         f"RMS-based) and {num(end_max[0])} % ({end_max[1]}, max-based) at "
+         f"{rate_label(c1['control_rate_hz'])}."]
     for key in s.mf_keys:
         r = s.runs[key]
-        a, b = (worst(r[f"force_prediction_error_pct_{m}"]) for m in FORCE_SAMPLING)
+        a, b = (worst(r[f"force_prediction_error_pct_{t}"]) for t in FORCE_SAMPLING)
         L.append(f"- Model-free at {rate_label(r['control_rate_hz'])}: {num(a[0])} % ({a[1]}) right after "
                  f"the update against {num(b[0])} % ({b[1]}) at the end of the hold (RMS-based, worst).")
     lo = s.runs[s.mf_keys[0]]
     f = lo["force_rms_arm_a"]
     weight = (f"; with gravity on, the object's weight alone puts m_o g / 2 = "
-              f"{num(st['object_mass'] * st['gravity'] / 2)} N on each hand's f_y, which keeps the relative "
-              "y error small" if st["gravity"] > 0 else
+              f"{num(st['object_mass'] * st['gravity'] / 2)} N on each hand's f_y, which keeps the "
+              "relative y error small" if st["gravity"] > 0 else
               "; with gravity off only the dynamic forces remain, so the same absolute error is a larger "
               "percentage")
     L.append(f"- **The denominator**: RMS(λ_a) = ({num(f[0])} N, {num(f[1])} N, {num(f[2])} N m) at "
              f"{rate_label(lo['control_rate_hz'])}, λ sampled {SAMPLING_TEXT[s.sampling]}{weight}.")
-    L += [f"- **Which q̈ enters eq. (19)**: this variant uses {TDE_TEXT[st['tde_acceleration']]}. Any other "
-          "sample of q̈ mixes in the drift of the hold and adds an error of order T to H. The model-free "
-          "runs with each choice (worst component, RMS-based / max-based, arm a):", "",
-          "| rate | q̈ for eq. (19) | λ sampled right after the update [%] | λ sampled at the end of the "
-          "hold [%] | max tracking error |", "| --- | --- | --- | --- | --- |"]
+    rows = []
     for rec in summary["tde_comparison"]:
-        cells = []
-        for m in FORCE_SAMPLING:
-            a, b = worst(rec[f"force_prediction_error_pct_{m}"]), worst(rec[f"force_prediction_error_max_pct_{m}"])
-            cells.append(f"{num(a[0])} ({a[1]}) / {num(b[0])} ({b[1]})")
+        cells = [f"{num(a[0])} ({a[1]}) / {num(b[0])} ({b[1]})"
+                 for a, b in ((worst(rec[f"force_prediction_error_pct_{t}"]),
+                               worst(rec[f"force_prediction_error_max_pct_{t}"])) for t in FORCE_SAMPLING)]
         mark = " (this variant)" if rec["tde_acceleration"] == st["tde_acceleration"] else ""
-        L.append(f"| {rate_label(rec['control_rate_hz'])} | {rec['tde_acceleration']}{mark} | {cells[0]} | "
-                 f"{cells[1]} | {planar_error(rec['tracking_error_max'])} |")
-    return L + [""]
+        rows.append((rate_label(rec["control_rate_hz"]), rec["tde_acceleration"] + mark, *cells,
+                     planar_error(rec["tracking_error_max"])))
+    return L + [
+        f"- **Which q̈ enters eq. (19)**: this variant uses {TDE_TEXT[st['tde_acceleration']]}. Any "
+        "other sample of q̈ mixes in the drift of the hold and adds an error of order T to H. The "
+        "model-free runs with each choice (worst component, RMS-based / max-based, arm a):", "",
+        *table(("rate", "q̈ for eq. (19)", "λ sampled right after the update [%]",
+                "λ sampled at the end of the hold [%]", "max tracking error"), rows), ""]
+
+
+def _first_estimate_effect(rate: float, z: dict, h: dict, sampling: str, gravity: float) -> str:
+    """One line: what `static_hold` instead of `zero` does at ``rate``."""
+    sz, sh = worst(z["startup_force_error_max"]), worst(h["startup_force_error_max"])
+    mz = worst(z[f"force_prediction_error_max_pct_{sampling}"])
+    mh = worst(h[f"force_prediction_error_max_pct_{sampling}"])
+    early = [c for c, t in zip(COMPONENTS, z["force_prediction_error_max_time_s"]) if t <= STARTUP_S]
+    set_by = (f"with `zero` the max-based error of {', '.join(early)} is taken in the start-up window, "
+              "so the start-up transient sets it" if early else
+              "with `zero` the max-based error is taken after the start-up window")
+    if z["startup_force_error_max"] == h["startup_force_error_max"]:
+        return (f"- {rate_label(rate)}: both choices give the same run (with gravity {num(gravity)} m/s² "
+                f"the static-hold torque is zero); the worst max-based error is {num(mz[0])} % ({mz[1]}); "
+                f"{set_by}.")
+    ratio = f"{num(sz[0] / sh[0])}×" if sh[0] > 0 else "∞×"
+    unit = "N m" if sz[1] == "θ" else "N"
+    return (f"- {rate_label(rate)}: the start-up error ({sz[1]}) is {num(sz[0])} {unit} with `zero` and "
+            f"{num(sh[0])} {unit} with `static_hold` ({ratio} larger); the worst max-based error is "
+            f"{num(mz[0])} % ({mz[1]}) against {num(mh[0])} % ({mh[1]}); {set_by}.")
 
 
 def section_first_estimate(s: Study, summary: dict) -> list[str]:
     """Zero vs static-hold first estimate: the start-up transient and the max-based error."""
     default = summary["settings"]["model_free_initial_estimate"]
-    at = SAMPLING_TEXT[s.sampling]
     recs = summary["initial_estimate_comparison"]
+    rows = [(rate_label(r["control_rate_hz"]),
+             f"`{r['initial_estimate']}`" + (" (default)" if r["initial_estimate"] == default else ""),
+             vec(r["startup_force_error_max"]), vec(r[f"force_prediction_error_max_pct_{s.sampling}"]),
+             vec(r["force_prediction_error_max_time_s"]), vec(r[f"force_prediction_error_pct_{s.sampling}"]),
+             planar_error(r["tracking_error_max"])) for r in recs]
     L = ["## The model-free controller's first estimate", "",
          "Before eq. (19) has a delayed sample (the first L), the controller needs some H: `zero` (the "
          "paper's choice: no estimate) or `static_hold` (the rough model's torque that holds the object "
          f"still at the current q). This run's default is **`{default}`** (setting "
-         "`model_free_initial_estimate`). The first accelerations are off by the missing H, and eq. (19) "
-         "carries that into the next estimates, so the choice sets the start-up transient "
-         f"(`startup_force_error_max`: the largest |λ̂_a − λ_a| in the first {num(STARTUP_S)} s) and can set "
-         f"the max-based prediction error. λ sampled {at}:", "",
-         f"| rate | first estimate | start-up max abs error (x, y, θ) [N, N, N m] | max-based error [%] "
-         "| at t [s] | RMS-based error [%] | max tracking error |", "| --- | --- | --- | --- | --- | --- | --- |"]
-    for r in recs:
-        mark = " (default)" if r["initial_estimate"] == default else ""
-        L.append(f"| {rate_label(r['control_rate_hz'])} | `{r['initial_estimate']}`{mark} | "
-                 f"{vec(r['startup_force_error_max'])} | {vec(r[f'force_prediction_error_max_pct_{s.sampling}'])} | "
-                 f"{vec(r['force_prediction_error_max_time_s'])} | "
-                 f"{vec(r[f'force_prediction_error_pct_{s.sampling}'])} | {planar_error(r['tracking_error_max'])} |")
-    L.append("")
+         "`model_free_initial_estimate`). The first accelerations are off by the missing H, and eq. "
+         "(19) carries that into the next estimates, so the choice sets the start-up transient "
+         f"(`startup_force_error_max`: the largest |λ̂_a − λ_a| in the first {num(STARTUP_S)} s) and "
+         f"can set the max-based prediction error. λ sampled {SAMPLING_TEXT[s.sampling]}:", "",
+         *table(("rate", "first estimate", "start-up max abs error (x, y, θ) [N, N, N m]",
+                 "max-based error [%]", "at t [s]", "RMS-based error [%]", "max tracking error"), rows), ""]
     for rate in sorted({r["control_rate_hz"] for r in recs}):
         by = {r["initial_estimate"]: r for r in recs if r["control_rate_hz"] == rate}
-        if not {"zero", "static_hold"} <= set(by):
-            continue
-        z, h = by["zero"], by["static_hold"]
-        sz, sh = worst(z["startup_force_error_max"]), worst(h["startup_force_error_max"])
-        mz = worst(z[f"force_prediction_error_max_pct_{s.sampling}"])
-        mh = worst(h[f"force_prediction_error_max_pct_{s.sampling}"])
-        early = [c for c, t in zip(COMPONENTS, z["force_prediction_error_max_time_s"]) if t <= STARTUP_S]
-        set_by = (f"with `zero` the max-based error of {', '.join(early)} is taken in the start-up window, "
-                  "so the start-up transient sets it" if early else
-                  "with `zero` the max-based error is taken after the start-up window")
-        unit = {"θ": "N m"}
-        if z["startup_force_error_max"] == h["startup_force_error_max"]:
-            L.append(f"- {rate_label(rate)}: both choices give the same run (with gravity "
-                     f"{num(summary['settings']['gravity'])} m/s² the static-hold torque of the object is "
-                     f"zero); the worst max-based error is {num(mz[0])} % ({mz[1]}); {set_by}.")
-            continue
-        ratio = f"{num(sz[0] / sh[0])}×" if sh[0] > 0 else "∞×"
-        u = unit.get(sz[1], "N")
-        L.append(f"- {rate_label(rate)}: the start-up error ({sz[1]}) is {num(sz[0])} {u} with `zero` and "
-                 f"{num(sh[0])} {u} with `static_hold` ({ratio} larger); the worst max-based error is {num(mz[0])} % "
-                 f"({mz[1]}) against {num(mh[0])} % ({mh[1]}); {set_by}.")
+        if {"zero", "static_hold"} <= set(by):
+            L.append(_first_estimate_effect(rate, by["zero"], by["static_hold"], s.sampling,
+                                            summary["settings"]["gravity"]))
     return L + [""]
 
 
@@ -287,30 +300,30 @@ def section_plant(s: Study, summary: dict) -> list[str]:
     closure = max(r["closure_error_max"] for r in runs.values())
     closure_o = max(r["closure_orientation_error_max"] for r in runs.values())
     dsq = max(float(np.max(np.abs(np.subtract(runs[c]["squeeze_force_rms_after_update"],
-                                              runs[c]["predicted_squeeze_force_rms"])))) for c in ("case1", "case2"))
+                                              runs[c]["predicted_squeeze_force_rms"]))))
+              for c in ("case1", "case2"))
     return ["## The plant", "",
-            f"- Largest weld closure error over all runs: {num(closure)} m in position, {num(closure_o)} rad in "
-            "orientation.",
-            f"- The split (16) of the plant's forces right after the update reproduces the controller's RMS "
-            f"squeeze values to {num(dsq)} N (cases 1 and 2).",
-            f"- Plant step {num(p['step_s'] * 1e3)} ms ({p['integrator']}); the {rate_label(s.c1['control_rate_hz'])} "
-            f"run of case 1 over {num(s.c1['duration_s'])} s took {num(s.c1['wall_time_s'])} s.", ""]
+            f"- Largest weld closure error over all runs: {num(closure)} m in position, {num(closure_o)} "
+            "rad in orientation.",
+            "- The split (16) of the plant's forces right after the update reproduces the controller's "
+            f"RMS squeeze values to {num(dsq)} N (cases 1 and 2).",
+            f"- Plant step {num(p['step_s'] * 1e3)} ms ({p['integrator']}); the "
+            f"{rate_label(s.c1['control_rate_hz'])} run of case 1 over {num(s.c1['duration_s'])} s took "
+            f"{num(s.c1['wall_time_s'])} s.", ""]
 
 
 def section_all_runs(s: Study) -> list[str]:
     at = SAMPLING_TEXT[s.sampling]
-    L = ["## All runs", "",
-         "| run | rate | max tracking error | RMS tracking error | mean τᵀτ [N² m²] | force prediction error "
-         f"[%] ({at}, RMS / max) | closure [m] | wall [s] |", "| --- | --- | --- | --- | --- | --- | --- | --- |"]
-    for key, r in s.runs.items():
-        L.append(f"| {key} | {rate_label(r['control_rate_hz'])} | {planar_error(r['tracking_error_max'])} | "
-                 f"{planar_error(r['tracking_error_rms'])} | {num(r['torque_sq_mean'])} | "
-                 f"{vec(r['force_prediction_error_pct'])} / {vec(r['force_prediction_error_max_pct'])} | "
-                 f"{num(r['closure_error_max'])} | {num(r['wall_time_s'])} |")
-    L += ["", f"| run | RMS λ_m of the plant's force sampled {at} (a: f_x, f_y, m_z; b: f_x, f_y, m_z) | RMS λ_s |",
-          "| --- | --- | --- |"]
-    L += [f"| {key} | {vec(r['motion_force_rms'])} | {vec(r['squeeze_force_rms'])} |" for key, r in s.runs.items()]
-    return L + [""]
+    rows = [(key, rate_label(r["control_rate_hz"]), planar_error(r["tracking_error_max"]),
+             planar_error(r["tracking_error_rms"]), num(r["torque_sq_mean"]),
+             f"{vec(r['force_prediction_error_pct'])} / {vec(r['force_prediction_error_max_pct'])}",
+             num(r["closure_error_max"]), num(r["wall_time_s"])) for key, r in s.runs.items()]
+    forces = [(key, vec(r["motion_force_rms"]), vec(r["squeeze_force_rms"])) for key, r in s.runs.items()]
+    return ["## All runs", "",
+            *table(("run", "rate", "max tracking error", "RMS tracking error", "mean τᵀτ [N² m²]",
+                    f"force prediction error [%] ({at}, RMS / max)", "closure [m]", "wall [s]"), rows), "",
+            *table(("run", f"RMS λ_m of the plant's force sampled {at} (a: f_x, f_y, m_z; b: f_x, f_y, m_z)",
+                    "RMS λ_s"), forces), ""]
 
 
 def build(summary: dict, logs: dict, settings, wall_time_s: float | None = None) -> str:

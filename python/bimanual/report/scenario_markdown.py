@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 
-from bimanual.report.style import force_names, num, vec
+from bimanual.report.style import force_names, num, table, vec
 from bimanual.sim.log import Log
 from bimanual.sim.setup import Setup
 from bimanual.study.scenario import MUJOCO_MAX_IMPEDANCE
@@ -60,7 +60,8 @@ def results_section(summary: dict) -> list[str]:
     r = summary["run"]
     rows = [
         ("max position error", f"{num(1000 * r['position_error_max_m'])} mm"),
-        ("max orientation error (angle of log3(R_des Rᵀ))", f"{num(math.degrees(r['orientation_error_max_rad']))}°"),
+        ("max orientation error (angle of log3(R_des Rᵀ))",
+         f"{num(math.degrees(r['orientation_error_max_rad']))}°"),
         ("RMS position / orientation error", f"{num(1000 * r['position_error_rms_m'])} mm / "
                                              f"{num(math.degrees(r['orientation_error_rms_rad']))}°"),
         ("predicted vs simulated wrench, max relative error (forces / moments), λ sampled right "
@@ -83,12 +84,12 @@ def results_section(summary: dict) -> list[str]:
     rows += [
         ("squeeze RMS, predicted (contact by contact)", vec(r["squeeze_force_rms"])),
         ("squeeze RMS, plant", vec(r["true_squeeze_force_rms"])),
-        ("max closure error", f"{num(r['closure_error_max'])} m, {num(r['closure_orientation_error_max'])} rad"),
+        ("max closure error",
+         f"{num(r['closure_error_max'])} m, {num(r['closure_orientation_error_max'])} rad"),
         ("mean τᵀτ", f"{num(r['torque_sq_mean'])} N² m²"),
         ("wall time of the run", f"{num(r['wall_time_s'])} s"),
     ]
-    return ["## Results", "", "| quantity | value |", "| --- | --- |",
-            *[f"| {a} | {b} |" for a, b in rows], ""]
+    return ["## Results", "", *table(("quantity", "value"), rows), ""]
 
 
 def components_section(summary: dict, log: Log) -> list[str]:
@@ -96,8 +97,7 @@ def components_section(summary: dict, log: Log) -> list[str]:
     names = force_names(log.contact_names, log.k, units=False)
     pct = summary["run"]["force_prediction_error_pct"]
     return ["Per component, 100 RMS(λ̂ − λ)/RMS(λ) [%], λ sampled right after each torque update:", "",
-            "| " + " | ".join(names) + " |", "|" + " --- |" * len(names),
-            "| " + " | ".join(num(x) for x in pct) + " |", ""]
+            *table(names, [[num(x) for x in pct]]), ""]
 
 
 def weld_study_section(summary: dict, settle_s: float) -> list[str]:
@@ -122,7 +122,8 @@ def weld_study_section(summary: dict, settle_s: float) -> list[str]:
             continue
         L.append(head + f" {num(row['force_prediction_relative_error_force'])} | "
                  f"{num(row['force_prediction_relative_error_moment'])} | "
-                 f"{num(row['settled_relative_error_force'])} | {num(row['settled_relative_error_moment'])} | "
+                 f"{num(row['settled_relative_error_force'])} | "
+                 f"{num(row['settled_relative_error_moment'])} | "
                  f"{num(row['closure_error_max'])} | {num(1000 * row['position_error_max_m'])} |")
     good = [row for row in rows if not row["diverged"]]
     if good:

@@ -106,3 +106,10 @@ def tex(name: str) -> str:
     head, _, comp = name.rpartition(" ")
     sym, _, sub = comp.partition("_")
     return f"{head} ${sym}_{{{sub}}}$".strip() if sub else name
+
+
+# --- markdown --------------------------------------------------------------------------------
+def table(header, rows) -> list[str]:
+    """Lines of a markdown table."""
+    return (["| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
+            + ["| " + " | ".join(str(c) for c in row) + " |" for row in rows])
