@@ -524,7 +524,7 @@ def test_tomli_before_python_3_11():
         from bimanual.study import scenario
         assert scenario.tomllib.__name__ == "tomli", scenario.tomllib
         assert scenario.load_scenario({str(BAXTER)!r}, ["plant.type=mujoco"]).plant.type == "mujoco"
-        assert "bimanual.experiments" not in sys.modules and "bimanual.simulate" not in sys.modules
+        assert "bimanual.study.paper" not in sys.modules, "the scenario reader imports no study"
     """)
     subprocess.run([sys.executable, "-c", code], check=True)
 
