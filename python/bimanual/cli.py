@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -29,10 +30,8 @@ def _example(args: argparse.Namespace) -> int:
     return 0
 
 
-def _output_folder(path: str) -> "Path":
+def _output_folder(path: str) -> Path:
     """The output folder, created; a path that cannot be one is a bad input, not a traceback."""
-    from pathlib import Path
-
     from bimanual._core import InvalidArgumentError
 
     out = Path(path)

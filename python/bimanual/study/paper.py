@@ -29,7 +29,6 @@ import numpy as np
 
 from bimanual._core import InvalidArgumentError, SystemModel
 from bimanual.sim import run as sim_run
-from bimanual.sim.log import Log
 from bimanual.sim.plant import substeps
 from bimanual.sim.settings import (
     INITIAL_ESTIMATES,

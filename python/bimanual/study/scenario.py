@@ -19,10 +19,9 @@ controller has no posture task; the built-in planar system has its own object, f
 
 from __future__ import annotations
 
-import re
 from dataclasses import replace
 from pathlib import Path
-from typing import Any, Dict, List, Sequence, Tuple
+from typing import List, Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -39,7 +38,8 @@ from bimanual._core import (
     SystemModel,
     TaskSpace,
 )
-from bimanual.study.reader import ScenarioError, Source, key_name, read_table, show
+from bimanual.study.overrides import apply_overrides, parse_override
+from bimanual.study.reader import ScenarioError, Source, read_table, show
 from bimanual.study.schema import BUILTINS, ERD_PREFIX, MOVED_KEYS, SETTINGS_DOMAINS, Scenario
 from bimanual.systems import example_robot_data_dir, paper_planar_system
 
@@ -50,8 +50,6 @@ REACH_TOLERANCE_M = 1e-4  #: a waypoint whose hands IK cannot bring closer than 
 MUJOCO_MAX_IMPEDANCE = 0.9999  #: MuJoCo clips solimp's d0 and dmax to this
 _BUILTIN_ROBOT_KEYS = ("builtin", "variant")
 _BUILTIN_TRAJECTORY_KEYS = ("corners", "duration_s", "closed")
-_OVERRIDE_KEY = re.compile(r"[A-Za-z0-9_-]+(\.[A-Za-z0-9_-]+)*")
-_BARE_WORD = re.compile(r"[^\s\"'\[\]{}=#,]+")
 
 
 # --- reading --------------------------------------------------------------------------------------
@@ -103,85 +101,6 @@ def read_scenario(doc: dict, path, overrides: Sequence[str] = ()) -> Scenario:
     s = replace(s, name=s.name or path.stem, path=path, overrides=tuple(applied.items()))
     _check(s, doc, src)
     return s
-
-
-# --- overrides ------------------------------------------------------------------------------------
-def parse_override(text: str) -> Tuple[Tuple[str, ...], Any]:
-    """``"plant.mujoco.weld_solref=[0.001, 1.0]"`` -> (("plant", "mujoco", "weld_solref"), [0.001, 1.0]).
-
-    The value is TOML (numbers, true/false, "strings", [lists], {inline tables}); a bare word that
-    is not TOML, such as ``mujoco``, is a string. A list entry is named by its index:
-    ``trajectory.waypoints.0.duration_s=2``."""
-    def fail(message: str) -> ScenarioError:
-        return ScenarioError(f"override {text!r}: {message}")
-
-    if not isinstance(text, str):
-        raise ScenarioError(f"override: expected a string section.key=value, got {show(text)}")
-    name, eq, value = text.partition("=")
-    name, value = name.strip(), value.strip()
-    if not eq:
-        raise fail("expected section.key=value (a TOML value), e.g. plant.step_s=5e-4; no '=' found")
-    if not _OVERRIDE_KEY.fullmatch(name):
-        raise fail(f"expected a key path of names joined by '.' before '=', e.g. plant.step_s, "
-                   f"got {name!r}")
-    if not value:
-        raise fail("expected a value after '=' (TOML syntax, e.g. 5e-4, \"rk4\", [0.002, 1.0])")
-    if "\n" in value or "\r" in value:
-        raise fail("expected a value on one line")
-    try:
-        parsed, problem = tomllib.loads(f"v = {value}"), ""
-    except tomllib.TOMLDecodeError as e:
-        parsed, problem = {}, str(e)
-    except RecursionError:
-        parsed, problem = {}, "nested too deeply"
-    if set(parsed) != {"v"}:  # not TOML, or more than one value ("1 w = 2" cannot pass)
-        if not _BARE_WORD.fullmatch(value):
-            raise fail(f"expected a TOML value (a number, true or false, a \"string\", a [list] or "
-                       f"an {{inline table}}), got {value!r}" + (f": {problem}" if problem else ""))
-        parsed = {"v": value}  # a bare word is a string
-    return tuple(name.split(".")), parsed["v"]
-
-
-def apply_overrides(doc: dict, overrides: Sequence[str], path) -> Tuple[dict, Dict[tuple, str]]:
-    """(the document with the overrides set, {key path: override text}); ``doc`` is not modified
-    (the tables on an override's path are copied)."""
-    if isinstance(overrides, str):
-        overrides = [overrides]  # one override, not its characters
-    overrides = overrides or ()
-    applied: Dict[tuple, str] = {}
-    for text in overrides:
-        names, value = parse_override(text)
-        doc, key = _set(doc, names, value, text, Path(path))
-        applied[key] = text
-    return doc, applied
-
-
-def _set(doc: dict, names: tuple, value: Any, text: str, path: Path):
-    def fail(where: tuple, message: str) -> ScenarioError:
-        return ScenarioError(f"{path}: override {text!r}: {key_name(where, table=True)} {message}")
-
-    root = dict(doc)
-    node: Any = root
-    key: List[Any] = []
-    for i, name in enumerate(names):
-        last = i == len(names) - 1
-        if isinstance(node, list):
-            if not name.isdigit() or int(name) >= len(node):
-                raise fail(tuple(key), f"is a list of {len(node)}; expected an index 0..{len(node) - 1}"
-                                       f", got {name!r}")
-            name = int(name)
-        elif not isinstance(node, dict):
-            raise fail(tuple(key), f"is {show(node)}, not a table: it has no key {name!r}")
-        key.append(name)
-        if last:
-            node[name] = value
-            break
-        child = node[name] if (isinstance(node, list) or name in node) else {}
-        child = dict(child) if isinstance(child, dict) else list(child) if isinstance(child, list) \
-            else child
-        node[name] = child
-        node = child
-    return root, tuple(key)
 
 
 # --- checks of several keys, and keys that have no effect -----------------------------------------

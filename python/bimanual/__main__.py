@@ -1,0 +1,7 @@
+"""``python -m bimanual ...``: the same as the ``bimanual`` command."""
+
+import sys
+
+from bimanual.cli import main
+
+sys.exit(main())
