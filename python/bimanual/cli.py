@@ -106,7 +106,7 @@ def _simulate(args: argparse.Namespace) -> int:
     os.environ.setdefault("MUJOCO_GL", "osmesa")  # offscreen rendering without a display
     from bimanual._core import InvalidArgumentError
     from bimanual.report import scenario as report
-    from bimanual.sim import metrics, run
+    from bimanual.sim import metrics, plant_steps, run
     from bimanual.study import scenario, weld_study
 
     wall0 = time.perf_counter()
@@ -119,20 +119,22 @@ def _simulate(args: argparse.Namespace) -> int:
                                        f"({1 / setup.controller.rate_hz:g} s), got {args.horizon!r}")
         setup.horizon_s = args.horizon
     out = _output_folder(args.out if args.out else str(Path("results") / s.name))
-    n = int(round(setup.horizon_s / setup.plant.step_s))
-    with tqdm(total=n, desc=f"{s.name} ({setup.plant.type})", unit="step", unit_scale=True,
-              dynamic_ncols=True) as bar:
+    with tqdm(total=plant_steps(setup), desc=f"{s.name} ({setup.plant.type})", unit="step",
+              unit_scale=True, dynamic_ncols=True) as bar:
         log = run(setup, progress=bar.update)
+    facts = scenario.facts(s)
     summary = {"schema": 2, "scenario": s.name, "scenario_file": str(args.scenario),
-               "overrides": overrides, "short": bool(args.short), "horizon_s": setup.horizon_s,
+               "overrides": overrides, "unused_tables": facts["unused_tables"],
+               "short": bool(args.short), "horizon_s": setup.horizon_s,
                "run": metrics.run_summary(log)}
-    if setup.plant.type == "mujoco" and not args.short and not args.no_study:
-        horizon = min(setup.horizon_s, 2.0)
+    horizon = min(setup.horizon_s, 2.0)
+    if setup.plant.type == "mujoco" and not args.short and not args.no_study \
+            and horizon > metrics.SETTLE_S + 1.0 / setup.controller.rate_hz:
         grid = weld_study.grid(setup.controller.rate_hz)
         with tqdm(total=len(grid), desc="weld stiffness / step study", unit="run") as bar:
             rows = weld_study.agreement_study(setup, horizon, progress=bar.update)
         summary["agreement_study"] = {"horizon_s": horizon, "rows": rows}
-    files = report.write_all(summary, log, setup, scenario.facts(s), out, short=args.short,
+    files = report.write_all(summary, log, setup, facts, out, short=args.short,
                              video=not args.no_video, frames=s.run.gif_frames,
                              weld_grid={"dmax": weld_study.DMAX, "steps_s": weld_study.STEPS_S},
                              started=wall0)
@@ -142,6 +144,17 @@ def _simulate(args: argparse.Namespace) -> int:
 
 
 # --- bimanual bench: its arguments; the run is bimanual.bench.runner.main ----------------------
+
+
+def _positive_int(text: str) -> int:
+    """An argparse type: an integer >= 1 (argparse turns the error into exit code 2)."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
+    return value
 
 
 def _add_bench_parser(sub) -> None:
@@ -160,9 +173,9 @@ def _add_bench_parser(sub) -> None:
     p.add_argument("--fast", action="store_true",
                    help="CI mode: few states and repeats, two chain sizes; checks that every "
                         "method runs and that tau agrees, not the speed")
-    p.add_argument("--repeats", type=int, default=None,
+    p.add_argument("--repeats", type=_positive_int, default=None,
                    help="passes through the states per method (default 10, --fast 2)")
-    p.add_argument("--states", type=int, default=None,
+    p.add_argument("--states", type=_positive_int, default=None,
                    help="states per robot (default 300, --fast 20)")
     p.add_argument("--robots", default=",".join(ROBOTS),
                    help=f"comma-separated workloads (default {','.join(ROBOTS)})")

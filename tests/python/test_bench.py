@@ -15,6 +15,8 @@ import sys
 import numpy as np
 import pytest
 
+import bimanual
+
 from bimanual import Controller
 from bimanual.bench import methods, output, runner, workloads
 
@@ -184,7 +186,7 @@ def test_bench_fast_end_to_end(tmp_path):
 
 def test_without_the_binary_times_the_python_rows_and_says_why(monkeypatch):
     """Without the benchmark binary (a package installed without it), the bench says to reinstall
-    the package and times the Python rows; a --binary that is not there is said as such."""
+    the package and times the Python rows; a --binary that is not there is a bad input."""
     monkeypatch.setattr(runner, "installed_binary", lambda: None)
     doc = output.json_safe(runner.run_benchmark(robots=("planar",), n_states=3, repeats=1))
     reasons = [s["reason"] for s in doc["skipped"] if s["method"] == "*_cpp"]
@@ -194,8 +196,19 @@ def test_without_the_binary_times_the_python_rows_and_says_why(monkeypatch):
     assert {r["language"] for r in doc["rows"]} == {"python"}
     assert all(r["ratio_to_bimanual_cpp"] is None for r in doc["rows"])
     assert "reinstall the package" in output.format_table(doc)
-    path, message = runner.find_binary("/nonexistent/bimanual_bench")
-    assert path is None and "--binary /nonexistent/bimanual_bench: not an executable" in message
+    with pytest.raises(bimanual.InvalidArgumentError, match="--binary: expected an executable"):
+        runner.find_binary("/nonexistent/bimanual_bench")
+
+
+@pytest.mark.parametrize("argv", [["--repeats", "-1"], ["--states", "0"], ["--repeats", "x"],
+                                  ["--binary", "/nonexistent/bimanual_bench", "--fast"]])
+def test_bad_bench_arguments_exit_2(argv, capsys):
+    from bimanual.cli import main
+
+    with pytest.raises(SystemExit) as e:  # argparse's own errors exit with 2
+        raise SystemExit(main(["bench", "--no-scaling", "--robots", "planar", *argv]))
+    assert e.value.code == 2
+    assert argv[0] in capsys.readouterr().err
 
 
 def test_the_installed_package_ships_the_benchmark_binary():

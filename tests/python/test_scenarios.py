@@ -175,3 +175,31 @@ def test_simulate_out_that_is_a_file_exits_2(tmp_path, capsys):
     f.write_text("")
     assert main(["simulate", str(SCENARIOS / "baxter_box.toml"), "--out", str(f), "--short"]) == 2
     assert "--out" in capsys.readouterr().err
+
+
+def test_model_free_switch_from_the_command_line(tmp_path):
+    """The posture gains have no effect on the model-free controller: set to 0 they may stay."""
+    out = tmp_path / "mf"
+    assert main(["simulate", str(SCENARIOS / "baxter_box.toml"), "--out", str(out), "--short",
+                 "--no-video", "--set", "controller.type=model_free", "--set", "controller.posture_kp=0",
+                 "--set", "controller.posture_kd=0"]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["run"]["controller"] == "model_free"
+    assert s["unused_tables"] == ["[plant.mujoco]"], "the other plant's table is said, not hidden"
+    assert "not used in this run" in (out / "report.md").read_text()
+
+
+def test_settle_time_and_horizon_together_are_an_error():
+    with pytest.raises(scenario.ScenarioError, match=r"\[trajectory\] settle_s: has no effect"):
+        scenario.load_scenario(SCENARIOS / "baxter_box.toml", ["run.horizon_s=2.0"])
+
+
+def test_weld_study_needs_a_horizon_beyond_the_loading(tmp_path):
+    from bimanual.study import weld_study
+
+    with pytest.raises(Exception, match="horizon_s"):
+        weld_study.agreement_study(setup_of("baxter_box", "plant.type=mujoco"), 0.1)
+    out = tmp_path / "short_study"
+    assert main(["simulate", str(SCENARIOS / "planar_paper.toml"), "--out", str(out), "--plant",
+                 "mujoco", "--horizon", "0.1", "--no-video"]) == 0
+    assert "agreement_study" not in json.loads((out / "summary.json").read_text())

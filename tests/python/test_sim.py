@@ -106,9 +106,32 @@ def test_a_static_hold_carries_the_weight_in_the_controllers_sign(which, plant_t
 
 
 def test_divergence_is_reported_not_returned():
-    setup = planar_setup(kp=1e12, kd=1e6)
-    with pytest.raises((bimanual.sim.SimulationDiverged, bimanual.BimanualError)):
-        run(setup, horizon_s=0.5)
+    with pytest.raises(bimanual.sim.SimulationDiverged, match="pinocchio plant diverged"):
+        run(planar_setup(kp=1e12, kd=1e6), horizon_s=0.5)
+
+
+def test_mujoco_divergence_is_reported_not_reset():
+    """An underdamped weld at a coarse step blows up; MuJoCo would reset itself silently and the
+    run would end with a normal-looking report."""
+    from dataclasses import replace
+
+    setup = baxter_setup("mujoco")
+    setup.plant = replace(setup.plant, step_s=1e-3,
+                          mujoco=replace(setup.plant.mujoco, weld_solref=(0.002, 0.1)))
+    with pytest.raises(bimanual.sim.SimulationDiverged, match="mjWARN_BAD"):
+        run(setup, horizon_s=1.0)
+
+
+def test_progress_reports_every_plant_step_and_the_delay_must_fit():
+    from bimanual.sim import plant_steps
+
+    setup = planar_setup(rate_hz=125.0)
+    steps = []
+    run(setup, horizon_s=0.1, progress=steps.append)
+    assert sum(steps) == plant_steps(setup, 0.1) == round(0.1 * 125) * 16
+    mf = planar_setup(type="model_free", model_free=ModelFreeSettings(delay_steps=20))
+    with pytest.raises(bimanual.InvalidArgumentError, match="delay_steps"):
+        run(mf, horizon_s=0.1)
 
 
 def test_a_step_that_does_not_divide_the_period_is_an_error():

@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 import bimanual
+from bimanual._core import InvalidArgumentError
 from bimanual.bench import methods, output
 from bimanual.bench.output import TAU_TOLERANCE
 from bimanual.bench.workloads import (
@@ -59,7 +60,7 @@ def find_binary(binary: str | None) -> tuple[Path | None, str]:
         path = Path(binary)
         if path.is_file() and os.access(path, os.X_OK):
             return path, f"C++ benchmark {path} (given)"
-        return None, f"--binary {binary}: not an executable file; timing the Python rows only"
+        raise InvalidArgumentError(f"--binary: expected an executable file, got {binary!r}")
     path = installed_binary()
     if path is None:
         return None, MISSING_BINARY

@@ -35,7 +35,7 @@ from bimanual import (
     to_pinocchio,
 )
 from bimanual.sim.kinematics import ClosedChainIk
-from bimanual.sim.spatial import box_inertia, planar_coordinates, planar_pose, pose
+from bimanual.sim.spatial import PLANAR_ROWS, box_inertia, planar_coordinates, planar_pose, pose
 from bimanual.systems import BAXTER_LOCKED_JOINTS
 
 #: Control period of the generated motions [s] (the paper's 200 Hz).
@@ -172,7 +172,7 @@ def chain_system(links_per_arm: int, spatial: bool, seed: int = 0) -> SystemMode
 
 def _task_rows(k: int) -> np.ndarray:
     """Rows of a 6-D world-aligned vector (linear first) that the task space keeps."""
-    return np.array([0, 1, 5]) if k == 3 else np.arange(6)
+    return PLANAR_ROWS if k == 3 else np.arange(6)
 
 
 def closed_chain_states(system: SystemModel, n_states: int, seed: int = 0,

@@ -53,7 +53,10 @@ def setup_section(summary: dict, log: Log, setup: Setup, facts: dict) -> list[st
             f"- trajectory: {facts.get('trajectory', 'quintic segments')}, "
             f"{num(setup.reference.duration)} s; {horizon}",
             ctrl,
-            f"- plant: **{r['plant']}**, step {num(r['plant_step_s'] * 1e3)} ms, {plant}", ""]
+            f"- plant: **{r['plant']}**, step {num(r['plant_step_s'] * 1e3)} ms, {plant}"
+            + (f"; not used in this run (the other plant's settings, kept in the file for "
+               f"`--plant`): {', '.join(facts['unused_tables'])}" if facts.get("unused_tables") else ""),
+            ""]
 
 
 def results_section(summary: dict) -> list[str]:

@@ -5,8 +5,8 @@ controller of the core and returns a ``Log``; ``metrics`` turns a log into numbe
 """
 
 from bimanual.sim.log import Log
-from bimanual.sim.plant import PeriodRecord, Plant, PlantState, substeps
-from bimanual.sim.run import SimulationDiverged, make_controller, make_plant, run
+from bimanual.sim.plant import PeriodRecord, Plant, PlantState, SimulationDiverged, substeps
+from bimanual.sim.run import control_periods, make_controller, make_plant, plant_steps, run
 from bimanual.sim.settings import (
     ControllerSettings,
     ModelFreeSettings,
@@ -18,4 +18,5 @@ from bimanual.sim.setup import Setup
 
 __all__ = ["ControllerSettings", "Log", "ModelFreeSettings", "MujocoPlantSettings", "PeriodRecord",
            "PinocchioPlantSettings", "Plant", "PlantSettings", "PlantState", "Setup",
-           "SimulationDiverged", "make_controller", "make_plant", "run", "substeps"]
+           "SimulationDiverged", "control_periods", "make_controller", "make_plant", "plant_steps", "run",
+           "substeps"]

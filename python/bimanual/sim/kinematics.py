@@ -15,6 +15,7 @@ import numpy as np
 import pinocchio as pin
 
 from bimanual._core import Controller, SystemModel
+from bimanual.sim.spatial import PLANAR_ROWS
 from bimanual.systems import to_pinocchio
 
 
@@ -37,7 +38,7 @@ class ClosedChainIk:
         obj = system.object
         self.grasps = (np.asarray(obj.grasp_a), np.asarray(obj.grasp_b))
         self.b_to_a = np.linalg.inv(self.grasps[1]) @ self.grasps[0]  # hand b frame -> hand a frame
-        self.rows = np.array([0, 1, 5]) if system.k == 3 else np.arange(6)
+        self.rows = PLANAR_ROWS if system.k == 3 else np.arange(6)
         self._ctrl = None
 
     def _closure(self, q: np.ndarray):

@@ -34,6 +34,12 @@ def force_and_moment_columns(log: Log) -> tuple[np.ndarray, np.ndarray]:
     return cols[:, :n_f].ravel(), cols[:, n_f:].ravel()
 
 
+def split_one(G_o: np.ndarray, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. (16) of one force lam (nc, k) with G_o (nc k, k): (lambda_m, lambda_s), shaped as lam."""
+    lm, ls = force_split(G_o, lam.reshape(-1))
+    return np.asarray(lm).reshape(lam.shape), np.asarray(ls).reshape(lam.shape)
+
+
 def split(log: Log, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Eq. (16) at every step with the plant's grasp matrix: (lambda_m, lambda_s), (N, nc, k) each.
     The orthogonal projector onto range(G_o) does not depend on where the CoM is assumed, so the
@@ -41,8 +47,7 @@ def split(log: Log, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     lm, ls = np.empty_like(lam), np.empty_like(lam)
     n, nc, k = lam.shape
     for i in range(n):
-        m_, s_ = force_split(log.G[i].reshape(nc * k, k), lam[i].reshape(-1))
-        lm[i], ls[i] = np.asarray(m_).reshape(nc, k), np.asarray(s_).reshape(nc, k)
+        lm[i], ls[i] = split_one(log.G[i].reshape(nc * k, k), lam[i])
     return lm, ls
 
 

@@ -171,7 +171,9 @@ def build_spec(setup, step_s: float, solref, solimp, sticks: bool = True) -> "mu
     opt = spec.option
     opt.timestep = float(step_s)
     opt.gravity = np.asarray(system.gravity, dtype=float)
-    opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    # No contacts; and no silent reset to the initial state when the accelerations blow up (the
+    # plant reports that as a divergence instead).
+    opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT) | int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
     opt.jacobian = int(mujoco.mjtJacobian.mjJAC_DENSE)
     opt.integrator = int(mujoco.mjtIntegrator.mjINT_EULER)
     for j in spec.joints:

@@ -26,11 +26,12 @@ import pinocchio as pin
 
 from bimanual._core import InvalidArgumentError, TaskSpace
 from bimanual.sim.mujoco_model import build_spec, mujoco
-from bimanual.sim.plant import PeriodRecord, PlantState
+from bimanual.sim.plant import PeriodRecord, PlantState, SimulationDiverged
 from bimanual.sim.settings import PlantSettings
-from bimanual.sim.spatial import pose, quaternion_wxyz, rotation_from_wxyz
+from bimanual.sim.spatial import PLANAR_ROWS, pose, quaternion_wxyz, rotation_from_wxyz
 
-PLANAR_ROWS = np.array([0, 1, 5])
+#: MuJoCo's warnings that mean the state is no longer a simulation of the robot.
+_DIVERGENCE_WARNINGS = ("mjWARN_BADQACC", "mjWARN_BADQPOS", "mjWARN_BADQVEL")
 
 
 class MujocoPlant:
@@ -99,6 +100,9 @@ class MujocoPlant:
             worst = np.maximum(worst, self._closure())
         mujoco.mj_forward(m, d)  # the state of t_(k+1) under the same torque
         worst = np.maximum(worst, self._closure())
+        bad = [w for w in _DIVERGENCE_WARNINGS if d.warning[int(getattr(mujoco.mjtWarning, w))].number > 0]
+        if bad:  # MuJoCo met NaN or huge accelerations (it would otherwise reset itself silently)
+            raise SimulationDiverged(f"MuJoCo warns {', '.join(bad)} at t = {self.t:.4g} s")
         return PeriodRecord(lambda_after=lam_after, lambda_end=self._weld_wrenches(), a_after=a_after,
                             a_end=d.qacc[self._dadr].copy(),
                             a_mean=(d.qvel[self._dadr] - v0) / (n_steps * self.step_s),

@@ -28,11 +28,8 @@ import pinocchio as pin
 from bimanual._core import InvalidArgumentError, SystemModel, TaskSpace
 from bimanual.sim.plant import PeriodRecord, PlantState
 from bimanual.sim.settings import INTEGRATORS, PlantSettings
-from bimanual.sim.spatial import planar_coordinates, planar_pose
+from bimanual.sim.spatial import PLANAR_ROWS, planar_coordinates, planar_pose
 from bimanual.systems import to_pinocchio
-
-#: Rows of a 6D spatial force (f_x, f_y, f_z, m_x, m_y, m_z) that the plane keeps.
-PLANAR_ROWS = np.array([0, 1, 5])
 
 
 def check_settings(settings: PlantSettings) -> None:
@@ -162,7 +159,7 @@ class PinocchioPlant:
         """Constrained dynamics at the current state; records the contact forces (2, k) and the
         closure error."""
         a = self._accel(self.x_q, self.x_v)
-        self._lambda = self.data.lambda_c[self._rows].reshape(2, self.k)  # fancy indexing copies
+        self._lambda = self.data.lambda_c[self._rows].reshape(len(self.contact_names), self.k)  # fancy indexing copies
         ea = self.constraint_datas[0].contact_placement_error.np
         eb = self.constraint_datas[1].contact_placement_error.np
         self._closure = (max(math.sqrt(ea[0] ** 2 + ea[1] ** 2 + ea[2] ** 2),

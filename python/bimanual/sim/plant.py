@@ -27,6 +27,11 @@ except ImportError:  # pragma: no cover
     from typing_extensions import Protocol, runtime_checkable  # type: ignore
 
 
+class SimulationDiverged(RuntimeError):
+    """The plant's state stopped being a simulation of the robot (non-finite values, or the
+    engine's own warning): a physical failure of the run, not a bad input."""
+
+
 @dataclass
 class PlantState:
     """The plant at one instant."""

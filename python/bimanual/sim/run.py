@@ -19,21 +19,17 @@ from bimanual._core import (
     CostKind,
     InvalidArgumentError,
     ModelFreeController,
-    force_split,
     grasp_matrix,
     rough_object_midway,
 )
 from bimanual.sim.log import Log
-from bimanual.sim.plant import PeriodRecord, Plant, PlantState, substeps
+from bimanual.sim.metrics import split_one
+from bimanual.sim.plant import PeriodRecord, Plant, PlantState, SimulationDiverged, substeps
 from bimanual.sim.setup import Setup
 from bimanual.sim.settings import PlantSettings
 from bimanual.sim.spatial import planar_pose, pose_error
 from bimanual.sim.trajectory import rigid_offset
 from bimanual.systems import copy_system
-
-
-class SimulationDiverged(RuntimeError):
-    """The plant's state became non-finite: a physical failure of the run, not a bad input."""
 
 
 def make_plant(setup: Setup, settings: PlantSettings | None = None) -> Plant:
@@ -66,9 +62,9 @@ class _FullModel:
     def step(self, s: PlantState, ref: tuple, _prev: PeriodRecord | None) -> np.ndarray:
         tau = np.array(self.ctrl.step(s.q, s.v, *ref))
         c, k = self.ctrl, self.k
-        self.lambda_hat = np.array(c.lambda_c).reshape(2, k)
-        self.lambda_m = np.array(c.lambda_m).reshape(2, k)
-        self.lambda_s = np.array(c.lambda_s).reshape(2, k)
+        self.lambda_hat = np.array(c.lambda_c).reshape(-1, k)
+        self.lambda_m = np.array(c.lambda_m).reshape(-1, k)
+        self.lambda_s = np.array(c.lambda_s).reshape(-1, k)
         self.controlled_point_error = np.array(c.pose_error)
         return tau
 
@@ -99,7 +95,7 @@ class _ModelFree:
                       "mean": prev.a_mean}[self.tde]
         tau = np.array(self.ctrl.step(s.q, s.v, pose_c, v_c, a_c, a_meas))
         self.valid = bool(self.ctrl.estimate_ready)
-        self.lambda_hat = np.array(self.ctrl.lambda_predicted).reshape(2, self.k)
+        self.lambda_hat = np.array(self.ctrl.lambda_predicted).reshape(-1, self.k)
         self.lambda_m = self.lambda_s = None  # split by the loop with the plant's grasp matrix
         T_c = planar_pose(pose_c) if self.planar else pose_c
         self.controlled_point_error = pose_error(T_c, s.T_o @ self.offset, self.planar)
@@ -115,9 +111,16 @@ def make_controller(setup: Setup):
         f"controller type: expected 'full_model' or 'model_free', got {setup.controller.type!r}")
 
 
-def _split(G_o: np.ndarray, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    lm, ls = force_split(G_o, lam.reshape(-1))
-    return np.asarray(lm).reshape(lam.shape), np.asarray(ls).reshape(lam.shape)
+def control_periods(setup: Setup, horizon_s: float | None = None) -> int:
+    """Control periods in a run of ``horizon_s`` (default: the setup's)."""
+    horizon = setup.horizon_s if horizon_s is None else horizon_s
+    rate = setup.controller.rate_hz
+    return int(round(horizon * rate)) if np.isfinite(horizon) and horizon > 0 else 0
+
+
+def plant_steps(setup: Setup, horizon_s: float | None = None) -> int:
+    """Plant steps in a run of ``horizon_s``: what ``run`` reports to its progress callback."""
+    return control_periods(setup, horizon_s) * substeps(setup.controller.rate_hz, setup.plant.step_s)
 
 
 def run(setup: Setup, plant: Plant | None = None, horizon_s: float | None = None,
@@ -135,10 +138,14 @@ def run(setup: Setup, plant: Plant | None = None, horizon_s: float | None = None
             f"got {plant.step_s:g} s")
     period = 1.0 / c.rate_hz
     horizon = setup.horizon_s if horizon_s is None else horizon_s
-    n = int(round(horizon / period)) if np.isfinite(horizon) and horizon > 0 else 0
+    n = control_periods(setup, horizon)
     if n < 1:
         raise InvalidArgumentError(f"horizon_s: expected at least one control period "
                                    f"({period:g} s), got {horizon!r}")
+    if c.type == "model_free" and c.model_free.delay_steps >= n:
+        raise InvalidArgumentError(
+            f"delay_steps: expected fewer than the run's {n} control periods (the model-free "
+            f"controller predicts nothing before L periods), got {c.model_free.delay_steps}")
     system, k, planar = setup.system, setup.k, setup.planar
     ctrl = make_controller(setup)
     log = Log.empty(n, system.nq, system.nv, system.nu, k, plant.contact_names, name=setup.name,
@@ -155,8 +162,12 @@ def run(setup: Setup, plant: Plant | None = None, horizon_s: float | None = None
         p_o = s.T_o[:3, 3]
         G_o = np.asarray(grasp_matrix(system.task_space, p_o - T_a[:3, 3], p_o - T_b[:3, 3]))  # (2k, k)
         if ctrl.lambda_m is None:
-            ctrl.lambda_m, ctrl.lambda_s = _split(G_o, ctrl.lambda_hat)
-        record = plant.hold(tau, n_sub)
+            ctrl.lambda_m, ctrl.lambda_s = split_one(G_o, ctrl.lambda_hat)
+        try:
+            record = plant.hold(tau, n_sub)
+        except SimulationDiverged as e:
+            log.truncate(i)
+            raise SimulationDiverged(f"{setup.name}: the {plant.name} plant diverged: {e}") from None
         log.t[i], log.T_des[i], log.T_o[i] = t, T_des, s.T_o
         log.pose_error[i] = pose_error(T_des, s.T_o, planar)
         log.controlled_point_error[i] = ctrl.controlled_point_error
@@ -164,9 +175,11 @@ def run(setup: Setup, plant: Plant | None = None, horizon_s: float | None = None
         log.lambda_hat[i], log.lambda_m_hat[i], log.lambda_s_hat[i] = (
             ctrl.lambda_hat, ctrl.lambda_m, ctrl.lambda_s)
         log.lambda_after[i], log.lambda_end[i] = record.lambda_after, record.lambda_end
-        log.G[i] = G_o.reshape(2, k, k)
+        log.G[i] = G_o.reshape(-1, k, k)
         log.closure_position[i] = record.closure_position
         log.closure_orientation[i] = record.closure_orientation
+        for key, value in record.extras.items():  # sensor readings, slip, ...: one entry per step
+            log.extras.setdefault(key, []).append(value)
         if progress is not None:
             progress(n_sub)
         after = plant.state()

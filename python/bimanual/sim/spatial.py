@@ -9,6 +9,10 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+#: Rows of a 6-D world-aligned vector (linear; angular) that the planar task space keeps:
+#: (x, y, theta) of a velocity, (f_x, f_y, m_z) of a wrench.
+PLANAR_ROWS = np.array([0, 1, 5])
+
 
 def pose(rotation: np.ndarray, position: np.ndarray) -> np.ndarray:
     """4x4 homogeneous transform from R (3, 3) and p (3)."""

@@ -8,12 +8,7 @@ import re
 from pathlib import Path
 from typing import Any, Dict, List, Sequence, Tuple
 
-try:
-    import tomllib  # Python >= 3.11
-except ModuleNotFoundError:  # Python 3.9, 3.10: the same parser as a package
-    import tomli as tomllib
-
-from bimanual.study.reader import ScenarioError, key_name, show
+from bimanual.study.reader import ScenarioError, key_name, show, tomllib
 
 _OVERRIDE_KEY = re.compile(r"[A-Za-z0-9_-]+(\.[A-Za-z0-9_-]+)*")
 _BARE_WORD = re.compile(r"[^\s\"'\[\]{}=#,]+")

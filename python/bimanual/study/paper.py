@@ -28,6 +28,7 @@ from typing import Callable
 import numpy as np
 
 from bimanual._core import InvalidArgumentError, SystemModel
+from bimanual.sim import plant_steps
 from bimanual.sim import run as sim_run
 from bimanual.sim.plant import substeps
 from bimanual.sim.settings import (
@@ -201,7 +202,7 @@ def planned_runs(settings: VariantSettings) -> list[PlannedRun]:
 
 def plant_steps_of(settings: VariantSettings) -> int:
     """Plant steps of all the runs (for a progress bar)."""
-    return int(round(settings.horizon / settings.plant.step_s)) * len(planned_runs(settings))
+    return sum(plant_steps(setup_of(settings, r)) for r in planned_runs(settings))
 
 
 def _error_record(s: dict) -> dict:

@@ -21,6 +21,11 @@ import typing
 from pathlib import Path
 from typing import Any, Dict, Optional
 
+try:
+    import tomllib  # Python >= 3.11
+except ModuleNotFoundError:  # Python 3.9, 3.10: the same parser as a package
+    import tomli as tomllib
+
 from bimanual._core import InvalidArgumentError
 from bimanual.sim.settings import setting
 

@@ -26,11 +26,6 @@ from typing import List, Sequence
 import numpy as np
 import pinocchio as pin
 
-try:
-    import tomllib  # Python >= 3.11
-except ModuleNotFoundError:  # Python 3.9, 3.10: the same parser as a package
-    import tomli as tomllib
-
 from bimanual._core import (
     BimanualError,
     ObjectModel,
@@ -39,7 +34,8 @@ from bimanual._core import (
     TaskSpace,
 )
 from bimanual.study.overrides import apply_overrides, parse_override
-from bimanual.study.reader import ScenarioError, Source, read_table, show
+from bimanual.sim.plant import substeps
+from bimanual.study.reader import ScenarioError, Source, read_table, show, tomllib
 from bimanual.study.schema import BUILTINS, ERD_PREFIX, MOVED_KEYS, SETTINGS_DOMAINS, Scenario
 from bimanual.systems import example_robot_data_dir, paper_planar_system
 
@@ -135,10 +131,10 @@ def _check(s: Scenario, doc: dict, src: Source) -> None:
     c, p = s.controller, s.plant
     if c.type == "model_free":
         for name in ("posture_kp", "posture_kd"):
-            if _present(doc, "controller", name):
+            if _present(doc, "controller", name) and getattr(c, name) != 0:
                 raise src.error(("controller", name), "has no effect with type = 'model_free' "
-                                "(the model-free controller has no posture task); remove it",
-                                also=(("controller", "type"),))
+                                "(the model-free controller has no posture task); remove it or "
+                                "set it to 0", also=(("controller", "type"),))
         if c.cost != "torque":
             raise src.error(("controller", "cost"), f"expected 'torque' with type = 'model_free' "
                             f"(the model-free controller minimises the torque, eq. (13)), got "
@@ -147,8 +143,10 @@ def _check(s: Scenario, doc: dict, src: Source) -> None:
         raise src.error(("controller", "model_free"), f"has no effect with [controller] type = "
                         f"{c.type!r}; it is used when type = 'model_free'", table=True,
                         also=(("controller", "type"),))
-    n = round(1.0 / (c.rate_hz * p.step_s))
-    if n < 1 or abs(n * p.step_s * c.rate_hz - 1.0) > 1e-9:
+    if _present(doc, "run", "horizon_s") and _present(doc, "trajectory", "settle_s"):
+        raise src.error(("trajectory", "settle_s"), "has no effect with [run] horizon_s (it only "
+                        "lengthens the default horizon); remove one", also=(("run", "horizon_s"),))
+    if substeps(c.rate_hz, p.step_s) < 1:
         raise src.error(("plant", "step_s"), f"expected a step that divides the control period "
                         f"1/{c.rate_hz:g} s, got {p.step_s:g} s", also=(("controller", "rate_hz"),))
     solref, solimp = p.mujoco.weld_solref, p.mujoco.weld_solimp
@@ -231,6 +229,9 @@ def facts(s: Scenario) -> dict:
     trajectory in words (``bimanual.report.scenario_markdown``)."""
     t = s.trajectory
     out = {"name": s.name, "file": str(s.path)}
+    # the settings of the plant not chosen: read and checked, kept for --plant, not used
+    other = "mujoco" if s.plant.type == "pinocchio" else "pinocchio"
+    out["unused_tables"] = [f"[plant.{other}]"] if _present(read_document(s.path), "plant", other) else []
     if s.robot.builtin is not None:
         sides = len(t.corners) if t.closed else len(t.corners) - 1
         out.update(robot=f"{s.robot.builtin} (built in, variant {s.robot.variant})",

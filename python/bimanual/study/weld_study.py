@@ -6,9 +6,10 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import Callable
 
+from bimanual._core import BimanualError, InvalidArgumentError
 from bimanual.sim import metrics
-from bimanual.sim.plant import substeps
-from bimanual.sim.run import SimulationDiverged, make_plant, run
+from bimanual.sim.plant import SimulationDiverged, substeps
+from bimanual.sim.run import make_plant, run
 from bimanual.sim.setup import Setup
 
 TIME_CONSTANTS_S = (0.001, 0.002, 0.005, 0.01, 0.02)
@@ -31,6 +32,9 @@ def agreement_study(setup: Setup, horizon_s: float,
                     progress: Callable[[int], None] | None = None) -> list[dict]:
     """One row per grid point: the run's relative force errors (whole run and from
     ``metrics.SETTLE_S``), closure and tracking; ``diverged`` when MuJoCo blew up."""
+    if not horizon_s > metrics.SETTLE_S + 1.0 / setup.controller.rate_hz:
+        raise InvalidArgumentError(f"horizon_s: the weld study needs a horizon beyond the welds' "
+                                   f"loading ({metrics.SETTLE_S} s), got {horizon_s!r}")
     rows = []
     base = setup.plant
     for dm, h, tc in grid(setup.controller.rate_hz):
@@ -40,11 +44,14 @@ def agreement_study(setup: Setup, horizon_s: float,
         row = {"solimp_dmax": dm, "time_constant_s": tc, "step_s": h}
         try:
             s = metrics.run_summary(run(setup, make_plant(setup, settings), horizon_s=horizon_s))
+        except SimulationDiverged:
+            row["diverged"] = True
+        except BimanualError as e:  # the controller met a singular state at this grid point
+            row.update({"diverged": True, "error": str(e)})
+        else:
             row.update({"diverged": False, **{k: s[k] for k in ROW_KEYS},
                         "settled_relative_error_force": s["settled"]["force_prediction_relative_error_force"],
                         "settled_relative_error_moment": s["settled"]["force_prediction_relative_error_moment"]})
-        except SimulationDiverged:
-            row["diverged"] = True
         rows.append(row)
         if progress is not None:
             progress(1)
