@@ -78,6 +78,11 @@ def prediction_metrics(log: Log, lam: np.ndarray, valid: np.ndarray) -> dict:
     }
 
 
+def torque_sq_mean(log: Log) -> float:
+    """Mean over the control steps of tau^T tau [N^2 m^2]."""
+    return float(np.mean(np.sum(np.square(log.tau), axis=1)))
+
+
 def tracking_metrics(log: Log) -> dict:
     """Pose error of the object's CoM: per component, and as a distance and an angle."""
     e = log.pose_error
@@ -104,7 +109,7 @@ def run_summary(log: Log) -> dict:
         "duration_s": float(len(log.t) / log.control_rate_hz),
         "plant_step_s": float(log.plant_step_s),
         **tracking_metrics(log),
-        "torque_sq_mean": float(np.mean(np.sum(np.square(log.tau), axis=1))),
+        "torque_sq_mean": torque_sq_mean(log),
         "torque_max_abs": np.max(np.abs(log.tau), axis=0).tolist(),
         "squeeze_force_rms": rms(flat(log.lambda_s_hat)).tolist(),
         "true_squeeze_force_rms": rms(flat(split(log, log.lambda_after)[1])).tolist(),

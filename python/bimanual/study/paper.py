@@ -27,7 +27,7 @@ from typing import Callable
 
 import numpy as np
 
-from bimanual._core import InvalidArgumentError, SystemModel
+from bimanual._core import InvalidArgumentError, PlanarPaperParameters, SystemModel
 from bimanual.sim import plant_steps
 from bimanual.sim import run as sim_run
 from bimanual.sim.plant import substeps
@@ -55,8 +55,6 @@ PAPER_CLAIMS = {
 }
 
 TRIANGLE = ((0.0, 0.9, 0.0), (-0.5, 0.5, math.pi / 3), (0.5, 0.5, -math.pi / 3))
-Q0_PRINTED = (math.pi / 3, math.pi / 3, -math.pi / 3, 2 * math.pi / 3, -math.pi / 3, math.pi / 3)
-Q0_AUTHORS = (math.pi / 3, math.pi / 3, -math.pi / 6, 2 * math.pi / 3, -math.pi / 3, math.pi / 6)
 SWEEP_RATES_HZ = (100.0, 125.0, 160.0, 200.0, 250.0, 400.0, 500.0, 800.0, 1000.0, 2000.0)
 
 #: Settings the paper does not print: our assumptions (the report marks them).
@@ -64,38 +62,55 @@ ASSUMED = ("base_x_a", "base_x_b", "corners", "gravity", "kp", "kd", "damping", 
            "tde_acceleration", "force_sampling", "model_free_initial_estimate", "plant")
 
 
+#: The one home of the planar system's numbers is the core (PlanarPaperParameters); of the
+#: controllers' defaults, bimanual.sim.settings. The study's fields start from them.
+_SYSTEM = {"paper": PlanarPaperParameters.paper(), "authors": PlanarPaperParameters.authors()}
+_P, _C, _MF = _SYSTEM["paper"], ControllerSettings(), ModelFreeSettings()
+
+
+def _system_fields(variant: str) -> dict:
+    """The PlanarPaperParameters of a variant as VariantSettings fields."""
+    p = _SYSTEM[variant]
+    return {"base_x_a": p.base_x_a, "base_x_b": p.base_x_b, "q0": tuple(np.asarray(p.q0).tolist()),
+            "link_mass": tuple(p.link_mass), "link_inertia_mass": tuple(p.link_inertia_mass),
+            "link_length": tuple(p.link_length), "link_width": p.link_width,
+            "object_mass": p.object_mass, "object_izz": p.object_izz,
+            "object_z0": tuple(np.asarray(p.object_z0).tolist()), "gravity": p.gravity,
+            "damping": p.damping}
+
+
 @dataclass(frozen=True)
 class VariantSettings:
     """Everything a reproduction depends on. Units in the comments; angles in radians."""
 
     name: str = "paper"
-    # --- the planar system (PlanarPaperParameters) ---
-    base_x_a: float = 0.25  #: arm a's base (x, 0), the "right arm" of Figs. 4, 5, 9 [m]
-    base_x_b: float = -0.25  #: arm b's base [m]
-    q0: tuple = Q0_PRINTED  #: initial joint positions, arm a then arm b [rad]
-    link_mass: tuple = (1.5, 1.5, 1.0)  #: [kg]
-    link_inertia_mass: tuple = (1.5, 1.5, 1.0)  #: masses the links' I_zz are computed with [kg]
-    link_length: tuple = (0.4, 0.4, 0.15)  #: [m]
-    link_width: float = 0.1  #: w of the cuboid links [m]
-    object_mass: float = 2.0  #: m_o [kg]
-    object_izz: float = 0.0142  #: I_zz,o [kg m^2]
-    object_z0: tuple = (0.0, 0.9, 0.0)  #: object pose at q0 (x [m], y [m], theta [rad])
-    gravity: float = 9.81  #: along -y [m/s^2]
-    damping: float = 0.0  #: viscous joint damping, model and plant [N m s/rad]
+    # --- the planar system (PlanarPaperParameters; defaults: its paper() values) ---
+    base_x_a: float = _P.base_x_a  #: arm a's base (x, 0), the "right arm" of Figs. 4, 5, 9 [m]
+    base_x_b: float = _P.base_x_b  #: arm b's base [m]
+    q0: tuple = tuple(np.asarray(_P.q0).tolist())  #: initial joint positions, arm a then b [rad]
+    link_mass: tuple = tuple(_P.link_mass)  #: [kg]
+    link_inertia_mass: tuple = tuple(_P.link_inertia_mass)  #: masses the links' I_zz use [kg]
+    link_length: tuple = tuple(_P.link_length)  #: [m]
+    link_width: float = _P.link_width  #: w of the cuboid links [m]
+    object_mass: float = _P.object_mass  #: m_o [kg]
+    object_izz: float = _P.object_izz  #: I_zz,o [kg m^2]
+    object_z0: tuple = tuple(np.asarray(_P.object_z0).tolist())  #: pose at q0 (x [m], y [m], theta [rad])
+    gravity: float = _P.gravity  #: along -y [m/s^2]
+    damping: float = _P.damping  #: viscous joint damping, model and plant [N m s/rad]
     # --- the reference (Fig. 2): a closed triangle of quintic segments ---
     corners: tuple = TRIANGLE  #: (x [m], y [m], theta [rad]) corners, starting at z_o,0
     duration_s: float = 4.5  #: whole triangle, three equal sides [s]
     horizon_s: float | None = None  #: simulated time; None = duration_s [s]
     # --- the controllers ---
-    kp: float = 200.0  #: object PD of eq. (21) [1/s^2]
-    kd: float = 40.0  #: [1/s]
-    control_rate_hz: float = 200.0  #: rate of cases 1 and 2 [Hz]
+    kp: float = _C.kp  #: object PD of eq. (21) [1/s^2]
+    kd: float = _C.kd  #: [1/s]
+    control_rate_hz: float = _C.rate_hz  #: rate of cases 1 and 2 [Hz]
     model_free_rates_hz: tuple = (200.0, 1000.0)  #: the two model-free runs [Hz]
-    model_free_mass: float = 1.0  #: M_bar_o = diag(m, m, I) [kg]
-    model_free_inertia: tuple = (0.1, 0.1, 0.1)  #: inertia diagonal; the plane uses zz [kg m^2]
-    delay_steps: int = 1  #: L in control periods (L = 5 ms at 200 Hz)
-    tde_acceleration: str = "start_of_hold"  #: q-ddot(t - L) of eq. (19): see TDE_ACCELERATIONS
-    model_free_initial_estimate: str = "zero"  #: H before the first estimate: see INITIAL_ESTIMATES
+    model_free_mass: float = _MF.mass  #: M_bar_o = diag(m, m, I) [kg]
+    model_free_inertia: tuple = _MF.inertia  #: inertia diagonal; the plane uses zz [kg m^2]
+    delay_steps: int = _MF.delay_steps  #: L in control periods (L = 5 ms at 200 Hz)
+    tde_acceleration: str = _MF.tde_acceleration  #: q-ddot(t - L) of eq. (19): TDE_ACCELERATIONS
+    model_free_initial_estimate: str = _MF.initial_estimate  #: H before the first estimate
     force_sampling: str = "after_update"  #: when the plant's true force is compared
     sweep_rates_hz: tuple = SWEEP_RATES_HZ  #: model-free force prediction error vs rate [Hz]
     # --- the plant ---
@@ -147,9 +162,8 @@ def variant_settings(name: str, fast: bool = False) -> VariantSettings:
     if name == "paper":
         s = VariantSettings(name="paper")
     elif name == "authors":
-        s = VariantSettings(name="authors", q0=Q0_AUTHORS, link_inertia_mass=(1.5, 1.5, 1.5),
-                            gravity=0.0, damping=2.0, tde_acceleration="end_of_hold",
-                            force_sampling="end_of_hold")
+        s = VariantSettings(name="authors", **_system_fields("authors"),
+                            tde_acceleration="end_of_hold", force_sampling="end_of_hold")
     else:
         raise InvalidArgumentError(f"variant: expected one of {VARIANTS}, got {name!r}")
     return s.fast() if fast else s
@@ -250,8 +264,9 @@ def run_variant(settings: VariantSettings, progress: Callable[[int], None] | Non
     tde_comparison.sort(key=lambda x: (x["control_rate_hz"], TDE_ACCELERATIONS.index(x["tde_acceleration"])))
     initial = [{"control_rate_hz": float(r.rate_hz), "initial_estimate": r.initial_estimate,
                 **_error_record(rec),
-                "force_prediction_error_max_time_s": rec["force_prediction_error_max_time_s"],
-                "startup_force_error_max": rec["startup_force_error_max"]}
+                **{f"{key}{suffix}": rec[f"{key}{suffix}"]
+                   for key in ("force_prediction_error_max_time_s", "startup_force_error_max")
+                   for suffix in ("", *(f"_{m}" for m in FORCE_SAMPLING))}}
                for r, rec in records.items() if r.kind == "model_free" and r.tde_acceleration == tde
                and r.rate_hz in settings.model_free_rates_hz]
     initial.sort(key=lambda x: (x["control_rate_hz"], INITIAL_ESTIMATES.index(x["initial_estimate"])))

@@ -32,9 +32,9 @@ def run_record(log: Log, sampling: str) -> dict:
         "control_rate_hz": float(log.control_rate_hz),
         "duration_s": float(len(log.t) / log.control_rate_hz),
         "plant_step_s": float(log.plant_step_s),
-        "tracking_error_max": np.max(np.abs(log.pose_error), axis=0).tolist(),
-        "tracking_error_rms": metrics.rms(log.pose_error).tolist(),
-        "torque_sq_mean": float(np.mean(np.sum(np.square(log.tau), axis=1))),
+        **{k: v for k, v in metrics.tracking_metrics(log).items()
+           if k in ("tracking_error_max", "tracking_error_rms")},
+        "torque_sq_mean": metrics.torque_sq_mean(log),
     }
     per = {}
     for s in FORCE_SAMPLING:

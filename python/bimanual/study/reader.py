@@ -22,9 +22,9 @@ from pathlib import Path
 from typing import Any, Dict, Optional
 
 try:
-    import tomllib  # Python >= 3.11
+    import tomllib  # noqa: F401  Python >= 3.11 (re-exported to the scenario modules)
 except ModuleNotFoundError:  # Python 3.9, 3.10: the same parser as a package
-    import tomli as tomllib
+    import tomli as tomllib  # type: ignore  # noqa: F401
 
 from bimanual._core import InvalidArgumentError
 from bimanual.sim.settings import setting
