@@ -107,6 +107,7 @@ def _simulate(args: argparse.Namespace) -> int:
     from bimanual._core import InvalidArgumentError
     from bimanual.report import scenario as report
     from bimanual.sim import metrics, plant_steps, run
+    from bimanual.sim.plant import MAX_PLANT_STEPS
     from bimanual.study import scenario, weld_study
 
     wall0 = time.perf_counter()
@@ -118,6 +119,10 @@ def _simulate(args: argparse.Namespace) -> int:
             raise InvalidArgumentError(f"--horizon: expected at least one control period "
                                        f"({1 / setup.controller.rate_hz:g} s), got {args.horizon!r}")
         setup.horizon_s = args.horizon
+        if plant_steps(setup) > MAX_PLANT_STEPS:
+            raise InvalidArgumentError(f"--horizon: expected at most {MAX_PLANT_STEPS} plant steps "
+                                       f"in a run, got {plant_steps(setup)} ({args.horizon:g} s at "
+                                       f"a step of {setup.plant.step_s:g} s)")
     out = _output_folder(args.out if args.out else str(Path("results") / s.name))
     with tqdm(total=plant_steps(setup), desc=f"{s.name} ({setup.plant.type})", unit="step",
               unit_scale=True, dynamic_ncols=True) as bar:

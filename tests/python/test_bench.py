@@ -201,14 +201,17 @@ def test_without_the_binary_times_the_python_rows_and_says_why(monkeypatch):
 
 
 @pytest.mark.parametrize("argv", [["--repeats", "-1"], ["--states", "0"], ["--repeats", "x"],
-                                  ["--binary", "/nonexistent/bimanual_bench", "--fast"]])
+                                  ["--binary", "/nonexistent/bimanual_bench", "--fast"],
+                                  ["--robots", "planar_chain_0"], ["--robots", ""],
+                                  ["--robots", "planar,,baxter"]])
 def test_bad_bench_arguments_exit_2(argv, capsys):
     from bimanual.cli import main
 
     with pytest.raises(SystemExit) as e:  # argparse's own errors exit with 2
         raise SystemExit(main(["bench", "--no-scaling", "--robots", "planar", *argv]))
     assert e.value.code == 2
-    assert argv[0] in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert argv[0] in err or "robot" in err
 
 
 def test_the_installed_package_ships_the_benchmark_binary():

@@ -203,3 +203,23 @@ def test_weld_study_needs_a_horizon_beyond_the_loading(tmp_path):
     assert main(["simulate", str(SCENARIOS / "planar_paper.toml"), "--out", str(out), "--plant",
                  "mujoco", "--horizon", "0.1", "--no-video"]) == 0
     assert "agreement_study" not in json.loads((out / "summary.json").read_text())
+
+
+@pytest.mark.parametrize("argv, pattern", [
+    (["--set", "plant.step_s=1e-9"], r"\[plant\] step_s: expected at most 10000 plant steps"),
+    (["--horizon", "1e9"], r"--horizon: expected at most"),
+    (["--set", 'name="../outside"'], r"name: expected a plain name"),
+])
+def test_resource_bombs_and_paths_outside_the_output_are_rejected(tmp_path, capsys, argv, pattern):
+    import re
+
+    assert main(["simulate", str(SCENARIOS / "baxter_box.toml"), "--short", "--no-video",
+                 "--out", str(tmp_path / "x"), *argv]) == 2
+    assert re.search(pattern, capsys.readouterr().err)
+
+
+def test_a_diverging_run_exits_1_with_the_likely_cause(tmp_path, capsys):
+    assert main(["simulate", str(SCENARIOS / "planar_paper.toml"), "--short", "--no-video",
+                 "--out", str(tmp_path / "x"), "--set", "controller.kp=1e12"]) == 1
+    err = capsys.readouterr().err
+    assert "diverged at t = " in err and "gains are too high for the control rate" in err

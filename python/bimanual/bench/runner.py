@@ -54,6 +54,15 @@ def installed_binary() -> Path | None:
     return candidate if candidate.is_file() and os.access(candidate, os.X_OK) else None
 
 
+def _robots(text: str) -> list[str]:
+    """The --robots list: comma-separated names, at least one, no empty entry."""
+    names = [r.strip() for r in text.split(",")]
+    if not names or any(not n for n in names):
+        raise InvalidArgumentError(f"--robots: expected comma-separated workload names, e.g. "
+                                   f"{','.join(ROBOTS)}, got {text!r}")
+    return names
+
+
 def find_binary(binary: str | None) -> tuple[Path | None, str]:
     """(the binary to run or None, what was found) for --binary PATH or the installed one."""
     if binary:
@@ -358,7 +367,7 @@ def main(args: argparse.Namespace) -> int:
     elif tsid_python is None:
         tsid_python = methods.default_tsid_python()
     doc = run_benchmark(
-        robots=[r.strip() for r in args.robots.split(",") if r.strip()],
+        robots=_robots(args.robots),
         n_states=args.states or (20 if fast else 300), repeats=args.repeats or (2 if fast else 10),
         scaling=not args.no_scaling, scaling_states=10 if fast else 60,
         scaling_repeats=2 if fast else 5, use_cpp=not args.no_cpp, binary=args.binary,

@@ -128,6 +128,11 @@ def talos_box_system(q: np.ndarray | None = None, mass: float = 2.0, size=(0.3, 
     return system
 
 
+#: Longest arm of the scaling study's chains (a bound on the workload's size, not a limit of the
+#: method).
+MAX_CHAIN_LINKS = 200
+
+
 def chain_system(links_per_arm: int, spatial: bool, seed: int = 0) -> SystemModel:
     """Two serial arms of ``links_per_arm`` revolute joints each, built in code with Pinocchio.
 
@@ -242,7 +247,13 @@ def make_workload(name: str, n_states: int, seed: int = 0) -> Workload:
         locked = TALOS_LOCKED_JOINTS
     elif name.startswith(("planar_chain_", "spatial_chain_")):
         spatial = name.startswith("spatial")
-        links = int(name.rsplit("_", 1)[1])
+        tail = name.rsplit("_", 1)[1]
+        low = 6 if spatial else 3  # eq. (21) needs nv >= 2k
+        if not tail.isdigit() or not low <= int(tail) <= MAX_CHAIN_LINKS:
+            raise InvalidArgumentError(
+                f"robot {name!r}: expected {name.rsplit('_', 1)[0]}_<links> with {low} <= links <= "
+                f"{MAX_CHAIN_LINKS} (eq. (21) needs nv >= 2k), got {tail!r}")
+        links = int(tail)
         system = chain_system(links, spatial, seed)
         desc = f"two {'spatial' if spatial else 'planar'} serial arms of {links} links"
     else:

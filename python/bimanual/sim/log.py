@@ -56,6 +56,12 @@ class Log:
                    lambda_after=f(nc, k), lambda_end=f(nc, k), G=f(nc, k, k), closure_position=f(),
                    closure_orientation=f(), valid=np.ones(n, dtype=bool), **meta)
 
+    @staticmethod
+    def bytes_per_step(nq: int, nv: int, nu: int, k: int, nc: int) -> int:
+        """Memory of one row of the arrays ``empty`` allocates [bytes]."""
+        floats = 1 + 2 * 16 + 2 * k + nq + nv + nu + 5 * nc * k + nc * k * k + 2
+        return 8 * floats + 1
+
     def truncate(self, n: int) -> None:
         """Keep the first n rows (a run that stopped early)."""
         for name, value in vars(self).items():

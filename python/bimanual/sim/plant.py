@@ -72,6 +72,15 @@ class Plant(Protocol):
     def hold(self, tau: np.ndarray, n_steps: int) -> PeriodRecord: ...
 
 
+#: Plant steps per control period, at most: a 1 kHz loop over a 0.1 us step. More is not a finer
+#: plant but a run that never ends (a step of 1e-9 s would mean a million steps per period).
+MAX_SUBSTEPS = 10_000
+#: Plant steps of one run, at most: about an hour of the Pinocchio plant (RK4) on one core.
+MAX_PLANT_STEPS = 10_000_000
+#: Memory of one run's log, at most [bytes]: it is allocated before the run starts.
+MAX_LOG_BYTES = 2 * 1024 ** 3
+
+
 def substeps(rate_hz: float, step_s: float) -> int:
     """Plant steps per control period, or 0 if the period is not a whole number (>= 1) of steps."""
     if not (np.isfinite(rate_hz) and np.isfinite(step_s) and rate_hz > 0 and step_s > 0):

@@ -24,7 +24,16 @@ from bimanual._core import (
 )
 from bimanual.sim.log import Log
 from bimanual.sim.metrics import split_one
-from bimanual.sim.plant import PeriodRecord, Plant, PlantState, SimulationDiverged, substeps
+from bimanual.sim.plant import (
+    MAX_LOG_BYTES,
+    MAX_PLANT_STEPS,
+    MAX_SUBSTEPS,
+    PeriodRecord,
+    Plant,
+    PlantState,
+    SimulationDiverged,
+    substeps,
+)
 from bimanual.sim.setup import Setup
 from bimanual.sim.settings import PlantSettings
 from bimanual.sim.spatial import planar_pose, pose_error
@@ -111,6 +120,19 @@ def make_controller(setup: Setup):
         f"controller type: expected 'full_model' or 'model_free', got {setup.controller.type!r}")
 
 
+def divergence_hint(setup: Setup) -> str:
+    """The likely cause of a diverged run, from the settings alone (a hint, not a diagnosis)."""
+    c, T = setup.controller, 1.0 / setup.controller.rate_hz
+    if c.kp * T * T > 1.0 or c.kd * T > 2.0:
+        return (f"likely the object PD gains are too high for the control rate (k_p T^2 = "
+                f"{c.kp * T * T:.3g}, k_d T = {c.kd * T:.3g} with T = {T:g} s; keep them below 1 and 2)")
+    if setup.plant.type == "mujoco":
+        m = setup.plant.mujoco
+        return (f"likely MuJoCo's welds are too stiff or underdamped for the step (solref = "
+                f"{tuple(m.weld_solref)}, step {setup.plant.step_s:g} s)")
+    return "check the object's mass and inertia, gravity and the plant step"
+
+
 def control_periods(setup: Setup, horizon_s: float | None = None) -> int:
     """Control periods in a run of ``horizon_s`` (default: the setup's)."""
     horizon = setup.horizon_s if horizon_s is None else horizon_s
@@ -136,12 +158,26 @@ def run(setup: Setup, plant: Plant | None = None, horizon_s: float | None = None
         raise InvalidArgumentError(
             f"step_s: expected a plant step that divides the control period 1/{c.rate_hz:g} s, "
             f"got {plant.step_s:g} s")
+    if n_sub > MAX_SUBSTEPS:
+        raise InvalidArgumentError(
+            f"step_s: expected at most {MAX_SUBSTEPS} plant steps per control period "
+            f"1/{c.rate_hz:g} s, got {n_sub} (step {plant.step_s:g} s)")
     period = 1.0 / c.rate_hz
     horizon = setup.horizon_s if horizon_s is None else horizon_s
     n = control_periods(setup, horizon)
     if n < 1:
         raise InvalidArgumentError(f"horizon_s: expected at least one control period "
                                    f"({period:g} s), got {horizon!r}")
+    if n * n_sub > MAX_PLANT_STEPS:
+        raise InvalidArgumentError(
+            f"horizon_s: expected at most {MAX_PLANT_STEPS} plant steps in a run, got {n * n_sub} "
+            f"({horizon:g} s at a step of {plant.step_s:g} s)")
+    nbytes = Log.bytes_per_step(setup.system.nq, setup.system.nv, setup.system.nu, setup.k,
+                                len(plant.contact_names)) * n
+    if nbytes > MAX_LOG_BYTES:
+        raise InvalidArgumentError(f"horizon_s: the run's log would take {nbytes / 2**30:.3g} GiB, "
+                                   f"expected at most {MAX_LOG_BYTES / 2**30:g} GiB; shorten the "
+                                   f"horizon or lower the control rate")
     if c.type == "model_free" and c.model_free.delay_steps >= n:
         raise InvalidArgumentError(
             f"delay_steps: expected fewer than the run's {n} control periods (the model-free "
@@ -167,7 +203,8 @@ def run(setup: Setup, plant: Plant | None = None, horizon_s: float | None = None
             record = plant.hold(tau, n_sub)
         except SimulationDiverged as e:
             log.truncate(i)
-            raise SimulationDiverged(f"{setup.name}: the {plant.name} plant diverged: {e}") from None
+            raise SimulationDiverged(f"{setup.name}: the {plant.name} plant diverged: {e}; "
+                                     f"{divergence_hint(setup)}") from None
         log.t[i], log.T_des[i], log.T_o[i] = t, T_des, s.T_o
         log.pose_error[i] = pose_error(T_des, s.T_o, planar)
         log.controlled_point_error[i] = ctrl.controlled_point_error
@@ -188,6 +225,6 @@ def run(setup: Setup, plant: Plant | None = None, horizon_s: float | None = None
             log.truncate(i + 1)
             raise SimulationDiverged(
                 f"{setup.name}: the {plant.name} plant diverged at t = {t + period:.4g} s "
-                f"(non-finite state)")
+                f"(non-finite state); {divergence_hint(setup)}")
     log.wall_time_s = time.perf_counter() - wall0
     return log

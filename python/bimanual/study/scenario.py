@@ -19,6 +19,7 @@ controller has no posture task; the built-in planar system has its own object, f
 
 from __future__ import annotations
 
+import re
 from dataclasses import replace
 from pathlib import Path
 from typing import List, Sequence
@@ -34,7 +35,7 @@ from bimanual._core import (
     TaskSpace,
 )
 from bimanual.study.overrides import apply_overrides, parse_override
-from bimanual.sim.plant import substeps
+from bimanual.sim.plant import MAX_SUBSTEPS, substeps
 from bimanual.study.reader import ScenarioError, Source, read_table, show, tomllib
 from bimanual.study.schema import BUILTINS, ERD_PREFIX, MOVED_KEYS, SETTINGS_DOMAINS, Scenario
 from bimanual.systems import example_robot_data_dir, paper_planar_system
@@ -118,7 +119,13 @@ def _present(doc: dict, *names) -> bool:
     return True
 
 
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
+
+
 def _check(s: Scenario, doc: dict, src: Source) -> None:
+    if _present(doc, "name") and (not _NAME.fullmatch(s.name) or ".." in s.name):
+        raise src.error(("name",), f"expected a plain name (letters, digits, '_', '-', '.'; it "
+                        f"names the output folder results/<name>), got {s.name!r}")
     if s.robot.builtin is not None:
         _check_builtin(s, doc, src)
     else:
@@ -149,6 +156,10 @@ def _check(s: Scenario, doc: dict, src: Source) -> None:
     if substeps(c.rate_hz, p.step_s) < 1:
         raise src.error(("plant", "step_s"), f"expected a step that divides the control period "
                         f"1/{c.rate_hz:g} s, got {p.step_s:g} s", also=(("controller", "rate_hz"),))
+    if substeps(c.rate_hz, p.step_s) > MAX_SUBSTEPS:
+        raise src.error(("plant", "step_s"), f"expected at most {MAX_SUBSTEPS} plant steps per "
+                        f"control period 1/{c.rate_hz:g} s, got {substeps(c.rate_hz, p.step_s)}",
+                        also=(("controller", "rate_hz"),))
     solref, solimp = p.mujoco.weld_solref, p.mujoco.weld_solimp
     if p.type == "mujoco" and solref[0] < 2 * p.step_s:
         raise src.error(("plant", "mujoco", "weld_solref"), f"expected a time constant >= 2 step_s "
