@@ -31,8 +31,9 @@ ModelFreeController::ModelFreeController(const SystemModel& rough_system,
       initial_estimate_(settings.initial_estimate),
       id_(rough_system.nv(), rough_system.k(), rough_system.nu()),
       hand_qr_(rough_system.nv(), rough_system.k()) {
-  if (delay_ < 1)
-    throw InvalidArgument("delay_steps: expected an integer >= 1 (L in control periods), got " +
+  if (delay_ < 1 || delay_ > kMaxDelaySteps)
+    throw InvalidArgument("delay_steps: expected an integer in [1, " +
+                          std::to_string(kMaxDelaySteps) + "] (L in control periods), got " +
                           std::to_string(delay_));
   if (initial_estimate_ != InitialEstimate::Zero &&
       initial_estimate_ != InitialEstimate::StaticHold)

@@ -35,9 +35,14 @@ enum class InitialEstimate {
   StaticHold,
 };
 
+/// The longest delay L the model-free controller accepts, in control periods: 10 s at 1 kHz. The
+/// estimate of eq. (19) assumes H changes little over L; a longer delay is not a model-free
+/// controller but a mistake, and its ring buffer (L vectors of nu doubles) would grow unbounded.
+inline constexpr int kMaxDelaySteps = 10000;
+
 struct ModelFreeSettings {
   ControllerSettings controller;  ///< W_tau, gains, rank tolerance (the cost is the torque cost)
-  int delay_steps = 1;            ///< L / control period, >= 1
+  int delay_steps = 1;            ///< L / control period, in [1, kMaxDelaySteps]
   InitialEstimate initial_estimate = InitialEstimate::Zero;  ///< H until estimateReady()
 };
 

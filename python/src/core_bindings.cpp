@@ -173,6 +173,14 @@ const char* initialEstimateName(InitialEstimate e) {
 /// Checks the arguments of the reference implementations.
 void checkSquareSpd(const CMRef& W, Eigen::Index n, const char* name) { detail::checkWeight(W, n, name); }
 
+/// The free functions' matrices: at least one row and one column (Eigen's decompositions of an
+/// empty matrix read out of bounds).
+void checkNonEmpty(const CMRef& X, const char* name) {
+  if (X.rows() == 0 || X.cols() == 0)
+    throw InvalidArgument(std::string(name) + ": expected a non-empty matrix, got shape (" +
+                          std::to_string(X.rows()) + ", " + std::to_string(X.cols()) + ")");
+}
+
 nb::dict termsDict(const Workspace& ws) {
   nb::dict d;
   const auto& r = ws.robot;
@@ -549,6 +557,7 @@ NB_MODULE(_core, m) {
   m.def(
       "projector_pseudo_inverse",
       [](const CMRef& J_g) {
+        checkNonEmpty(J_g, "J_g");
         detail::checkMatrix(J_g, J_g.rows(), J_g.cols(), "J_g");
         return projectorPseudoInverse(J_g);
       },
@@ -556,6 +565,7 @@ NB_MODULE(_core, m) {
   m.def(
       "projector_dynamically_consistent",
       [](const CMRef& J_g, const CMRef& M_hat) {
+        checkNonEmpty(J_g, "J_g");
         detail::checkMatrix(J_g, J_g.rows(), J_g.cols(), "J_g");
         checkSquareSpd(M_hat, J_g.cols(), "M_hat");
         return projectorDynamicallyConsistent(J_g, M_hat);
@@ -565,6 +575,7 @@ NB_MODULE(_core, m) {
   m.def(
       "weighted_pseudo_inverse",
       [](const CMRef& A, const CMRef& W) {
+        checkNonEmpty(A, "A");
         detail::checkMatrix(A, A.rows(), A.cols(), "A");
         checkSquareSpd(W, A.cols(), "W");
         return weightedPseudoInverse(A, W);
@@ -575,6 +586,8 @@ NB_MODULE(_core, m) {
       [](const CMRef& P, const CMRef& S, const CMRef& M_hat, const CRef& h_hat, const CRef& a,
          const CMRef& W, const CRef& tau0) {
         const Eigen::Index nv = S.cols(), nu = S.rows();
+        checkNonEmpty(S, "S");
+        checkNonEmpty(P, "P");
         detail::checkMatrix(S, nu, nv, "S");
         detail::checkMatrix(P, P.rows(), nv, "P");
         detail::checkMatrix(M_hat, nv, nv, "M_hat");

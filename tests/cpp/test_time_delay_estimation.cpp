@@ -289,14 +289,26 @@ TEST(TimeDelayEstimation, DelayMustBeAtLeastOneStep) {
       ADD_FAILURE() << "delay_steps = " << delay << " accepted";
     } catch (const InvalidArgument& e) {
       EXPECT_EQ(std::string(e.what()),
-                "delay_steps: expected an integer >= 1 (L in control periods), got " +
-                    std::to_string(delay));
+                "delay_steps: expected an integer in [1, " + std::to_string(kMaxDelaySteps) +
+                    "] (L in control periods), got " + std::to_string(delay));
     }
   }
   ModelFreeController mf(s);
   const Eigen::VectorXd q = s.referenceConfiguration();
   EXPECT_THROW(mf.step(q, Eigen::VectorXd::Zero(6), holdReference(s, q), Eigen::VectorXd::Zero(5)),
                InvalidArgument);
+}
+
+// The delay is bounded: a delay of 10^8 periods once allocated gigabytes before failing.
+TEST(TimeDelayEstimation, DelayIsBounded) {
+  const Case c = planarPaperCase();
+  ModelFreeSettings settings;
+  settings.delay_steps = kMaxDelaySteps;
+  EXPECT_NO_THROW(ModelFreeController(c.system, settings));
+  for (const int delay : {0, -1, kMaxDelaySteps + 1, 100000000}) {
+    settings.delay_steps = delay;
+    EXPECT_THROW(ModelFreeController(c.system, settings), InvalidArgument) << delay;
+  }
 }
 
 }  // namespace

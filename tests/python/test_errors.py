@@ -232,7 +232,7 @@ def test_gains_must_be_spd(paper, gain):
 def test_other_settings(paper):
     with invalid(r"^W_tau: expected a positive definite matrix, got smallest eigenvalue -1$"):
         bimanual.ModelFreeController(paper, W_tau=-np.eye(6))
-    with invalid(r"^delay_steps: expected an integer >= 1 .*got 0$"):
+    with invalid(r"^delay_steps: expected an integer in \[1, 10000\] .*got 0$"):
         bimanual.ModelFreeController(paper, delay_steps=0)
     with invalid(r"^rank_tolerance: expected a number in \(0, 1\), got 2$"):
         bimanual.Controller(paper, rank_tolerance=2.0)
@@ -457,6 +457,18 @@ UNCHECKED_CALLS = {
         "np.zeros(6), np.eye(6), np.zeros(6))"),
     "log3: not a rotation": "bimanual.log3(2.0 * np.eye(3))",
     "log3: NaN": "bimanual.log3(np.full((3, 3), np.nan))",
+    # empty matrices crashed inside Eigen's decompositions
+    "projector_pseudo_inverse: (0, 0)": "bimanual.projector_pseudo_inverse(np.zeros((0, 0)))",
+    "projector_pseudo_inverse: (3, 0)": "bimanual.projector_pseudo_inverse(np.zeros((3, 0)))",
+    "weighted_pseudo_inverse: empty": "bimanual.weighted_pseudo_inverse(np.zeros((0, 0)), np.eye(0))",
+    "projector_dynamically_consistent: empty": (
+        "bimanual.projector_dynamically_consistent(np.zeros((0, 3)), np.eye(3))"),
+    "torque_with_projector: empty": (
+        "bimanual.torque_with_projector(np.zeros((0, 0)), np.zeros((0, 0)), np.zeros((0, 0)), "
+        "np.zeros(0), np.zeros(0), np.zeros((0, 0)), np.zeros(0))"),
+    # a delay of 10^8 periods allocated gigabytes before failing
+    "ModelFreeController: delay_steps 10^8": (
+        "bimanual.ModelFreeController(bimanual.paper_planar_system(), delay_steps=10**8)"),
 }
 
 
