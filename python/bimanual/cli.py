@@ -151,15 +151,17 @@ def _simulate(args: argparse.Namespace) -> int:
 # --- bimanual bench: its arguments; the run is bimanual.bench.runner.main ----------------------
 
 
-def _positive_int(text: str) -> int:
-    """An argparse type: an integer >= 1 (argparse turns the error into exit code 2)."""
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
-    return value
+def _count(high: int):
+    """An argparse type: an integer in [1, high] (argparse turns the error into exit code 2)."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = 0
+        if not 1 <= value <= high:
+            raise argparse.ArgumentTypeError(f"expected an integer in [1, {high}], got {text!r}")
+        return value
+    return parse
 
 
 def _add_bench_parser(sub) -> None:
@@ -178,9 +180,10 @@ def _add_bench_parser(sub) -> None:
     p.add_argument("--fast", action="store_true",
                    help="CI mode: few states and repeats, two chain sizes; checks that every "
                         "method runs and that tau agrees, not the speed")
-    p.add_argument("--repeats", type=_positive_int, default=None,
+    # Bounds: a benchmark of at most 10^4 states and 10^3 passes (minutes, not days).
+    p.add_argument("--repeats", type=_count(1000), default=None,
                    help="passes through the states per method (default 10, --fast 2)")
-    p.add_argument("--states", type=_positive_int, default=None,
+    p.add_argument("--states", type=_count(10000), default=None,
                    help="states per robot (default 300, --fast 20)")
     p.add_argument("--robots", default=",".join(ROBOTS),
                    help=f"comma-separated workloads (default {','.join(ROBOTS)})")

@@ -399,7 +399,7 @@ def test_a_folder_or_a_missing_file(tmp_path):
     (["object.mass=" + "9" * 400], r"\[object\] mass: expected a positive number"),
     (["object.mass=true"], r"\[object\] mass: expected a positive number, got True"),
     (["controller.kp=false"], r"\[controller\] kp: expected a positive number, got False"),
-    (["run.gif_frames=60.0"], r"\[run\] gif_frames: expected an integer >= 2, got 60.0"),
+    (["run.gif_frames=60.0"], r"\[run\] gif_frames: expected an integer in \[2, 1000\], got 60.0"),
     (["robot.q_locked=" + "{a = " * 50 + "1" + "}" * 50],
      r"\[robot\] q_locked: expected a table of name = number, got \{'a': \{'a': \{'a': \{\.\.\.\}"),
     (["object.inertia=[[1, 0, 0], [0, 1, 0], [0, 0, 1]]"], r"exactly one of 'size'"),

@@ -63,6 +63,19 @@ def _robots(text: str) -> list[str]:
     return names
 
 
+def _check_writable(flag: str, path: Path) -> None:
+    """Before the run: the output file can be written (its folder made), else a bad input."""
+    try:
+        if path.is_dir():
+            raise IsADirectoryError(21, "is a folder")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with open(path, "a"):
+            pass
+    except OSError as e:
+        raise InvalidArgumentError(f"{flag}: expected a file that can be written, got {str(path)!r} "
+                                   f"({e.strerror or e})") from None
+
+
 def find_binary(binary: str | None) -> tuple[Path | None, str]:
     """(the binary to run or None, what was found) for --binary PATH or the installed one."""
     if binary:
@@ -359,6 +372,9 @@ def main(args: argparse.Namespace) -> int:
     """``bimanual bench`` (arguments parsed in bimanual.cli): run, print, plot, write the JSON.
     Exit status 1 if a compared tau disagrees or bimanual_cpp allocates in a step."""
     fast = bool(args.fast)
+    for flag, value in (("--json", args.json), ("--plot", args.plot)):
+        if value:
+            _check_writable(flag, Path(value))
     if args.jobs is not None:
         log("bench: --jobs has no effect: the C++ benchmark binary ships with the package")
     tsid_python = args.tsid_python

@@ -38,6 +38,21 @@ def at_least(n: int) -> tuple:
     return (">=", n)
 
 
+def between(low, high) -> tuple:
+    """A closed range [low, high]: a bound on a resource, with its reason where it is used."""
+    return ("in", low, high)
+
+
+def _in_domain(x: float, domain) -> bool:
+    if not domain:
+        return True
+    if domain[0] == ">":
+        return x > domain[1]
+    if domain[0] == ">=":
+        return x >= domain[1]
+    return domain[1] <= x <= domain[2]
+
+
 class ScenarioError(InvalidArgumentError):
     """A scenario that cannot be used: the message names the file, the key, the expectation."""
 
@@ -128,7 +143,10 @@ def _number_phrase(kind, domain, plural=False) -> str:
     word = "integer" if kind is int else "number"
     if domain == POSITIVE:
         return f"positive {word}s" if plural else f"a positive {word}"
-    suffix = f" {domain[0]} {domain[1]:g}" if domain else ""
+    if domain and domain[0] == "in":
+        suffix = f" in [{domain[1]:g}, {domain[2]:g}]"
+    else:
+        suffix = f" {domain[0]} {domain[1]:g}" if domain else ""
     return f"{word}s{suffix}" if plural else f"{'an' if kind is int else 'a'} {word}{suffix}"
 
 
@@ -182,8 +200,7 @@ def _convert(hint, value, domain, default, meta):
             x = float(value)
         except OverflowError:
             raise _Mismatch from None
-        if not math.isfinite(x) or (domain and not (x > domain[1] if domain[0] == ">"
-                                                    else x >= domain[1])):
+        if not math.isfinite(x) or not _in_domain(x, domain):
             raise _Mismatch
         return int(value) if hint is int else x
     if hint is str:

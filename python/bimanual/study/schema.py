@@ -30,6 +30,7 @@ from bimanual.study.reader import (
     ScenarioError,
     Source,
     at_least,
+    between,
     default_of,
     domain_of,
     dotted,
@@ -49,7 +50,7 @@ ERD_PREFIX = "example-robot-data:"
 SETTINGS_DOMAINS = {
     "ModelFreeSettings.mass": POSITIVE,
     "ModelFreeSettings.inertia": POSITIVE,
-    "ModelFreeSettings.delay_steps": at_least(1),
+    "ModelFreeSettings.delay_steps": between(1, 10000),
     "ControllerSettings.rate_hz": POSITIVE,
     "ControllerSettings.kp": POSITIVE,
     "ControllerSettings.kd": NONNEGATIVE,
@@ -59,7 +60,9 @@ SETTINGS_DOMAINS = {
     "PinocchioPlantSettings.baumgarte_kd": NONNEGATIVE,
     "PinocchioPlantSettings.proximal_mu": POSITIVE,
     "PinocchioPlantSettings.proximal_accuracy": POSITIVE,
-    "PinocchioPlantSettings.proximal_max_iter": at_least(1),
+    # bounds on resources: the model-free ring buffer (the core's kMaxDelaySteps) and the proximal
+    # iterations of one dynamics call
+    "PinocchioPlantSettings.proximal_max_iter": between(1, 1000),
     "MujocoPlantSettings.weld_solref": POSITIVE,
     "MujocoPlantSettings.weld_solimp": POSITIVE,
     "PlantSettings.step_s": POSITIVE,
@@ -142,11 +145,12 @@ class TrajectorySettings:
 class RunSettings:
     """How long to simulate and what to draw."""
 
+    # Bounds: an hour of simulated time (a run is also bounded in plant steps), a thousand frames.
     horizon_s: Optional[float] = key(None, "s", "simulated time (default: the trajectory's "
-                                                "duration + settle_s)", domain=POSITIVE)
+                                                "duration + settle_s)", domain=between(1e-3, 3600))
     short_horizon_s: float = key(0.5, "s", "simulated time of the test mode (--short)",
-                                 domain=POSITIVE)
-    gif_frames: int = key(60, "", "frames of the animation", domain=at_least(2))
+                                 domain=between(1e-3, 3600))
+    gif_frames: int = key(60, "", "frames of the animation", domain=between(2, 1000))
 
 
 @dataclass(frozen=True)
@@ -276,6 +280,7 @@ def schema_text(width: int = 34, line_width: int = 100) -> str:
         unit = f"[{k.unit}] " if k.unit else ""
         choices = k.field.metadata.get("choices")
         tail = (f"; one of {', '.join(_toml(c) for c in choices)}" if choices
+                else f"; in [{k.domain[1]:g}, {k.domain[2]:g}]" if k.domain and k.domain[0] == "in"
                 else f"; {k.domain[0]} {k.domain[1]:g}" if k.domain else "")
         text = textwrap.wrap(f"{unit}{k.doc}{tail}", max(line_width - width, 30),
                              break_on_hyphens=False)
