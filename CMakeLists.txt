@@ -27,6 +27,7 @@ find_package(pinocchio 4.1 REQUIRED)
 # --- the core library ------------------------------------------------------------------------------
 set(BIMANUAL_SOURCES
   src/errors.cpp
+  src/status.cpp
   src/object_model.cpp
   src/system_model.cpp
   src/robot_terms.cpp
@@ -44,7 +45,8 @@ set(BIMANUAL_SOURCES
   src/object_task.cpp
   src/controller.cpp
   src/time_delay_estimation.cpp
-  src/paper_planar_system.cpp)
+  src/paper_planar_system.cpp
+  src/validation.cpp)
 
 if(BIMANUAL_BUILD_PYTHON)
   # The extension links the core statically: one shared object in the wheel.

@@ -1,6 +1,7 @@
 #include "bimanual/contact_force.hpp"
 
 #include "bimanual/errors.hpp"
+#include "bimanual/projector.hpp"
 
 #include <limits>
 #include <sstream>
@@ -14,6 +15,24 @@ HandJacobianQR::HandJacobianQR(int nv, int k) : qr(nv, 2 * k) {
   householder_workspace.setZero(nv);
 }
 
+bool tryComputeHandJacobianQR(const Eigen::Ref<const Eigen::MatrixXd>& J, double rank_tolerance,
+                              HandJacobianQR& f) {
+  const Eigen::Index k2 = J.rows();
+  if (J.cols() < k2) {
+    f.rank = static_cast<int>(J.cols());
+    f.min_abs_diag_R = f.max_abs_diag_R = 0;
+    return false;
+  }
+  f.qr.compute(J.transpose());
+  f.rank = qrDiagonalRank(f.qr.matrixQR(), rank_tolerance, f.min_abs_diag_R, f.max_abs_diag_R);
+  if (f.rank < k2) return false;
+  const auto R = f.qr.matrixQR().topRows(k2).triangularView<Eigen::Upper>();
+  f.qr.householderQ().evalTo(f.Q, f.householder_workspace);
+  f.C = f.Q.leftCols(k2).transpose();
+  R.solveInPlace(f.C);
+  return true;
+}
+
 void computeHandJacobianQR(const Eigen::Ref<const Eigen::MatrixXd>& J, double rank_tolerance,
                            HandJacobianQR& f) {
   const Eigen::Index k2 = J.rows();
@@ -23,20 +42,13 @@ void computeHandJacobianQR(const Eigen::Ref<const Eigen::MatrixXd>& J, double ra
         << J.cols() << " < 2k = " << k2;
     throw SingularConfiguration(msg.str());
   }
-  f.qr.compute(J.transpose());
-  const auto R = f.qr.matrixQR().topRows(k2).triangularView<Eigen::Upper>();
-  const auto d = f.qr.matrixQR().diagonal().head(k2).cwiseAbs();
-  f.min_abs_diag_R = d.minCoeff();
-  if (!(f.min_abs_diag_R > rank_tolerance * std::max(1.0, d.maxCoeff()))) {
+  if (!tryComputeHandJacobianQR(J, rank_tolerance, f)) {
     std::ostringstream msg;
     msg << "hand Jacobian J = [J_a; J_b]: smallest |diag(R)| = " << detail::fmt(f.min_abs_diag_R)
         << " <= rank_tolerance = " << detail::fmt(rank_tolerance)
         << ": a hand is at a singular configuration, eq. (14) has no unique solution";
     throw SingularConfiguration(msg.str());
   }
-  f.qr.householderQ().evalTo(f.Q, f.householder_workspace);
-  f.C = f.Q.leftCols(k2).transpose();
-  R.solveInPlace(f.C);
 }
 
 ContactForce::ContactForce(int nv, int k) {

@@ -4,6 +4,8 @@
 
 #include <Eigen/LU>
 
+#include <algorithm>
+#include <cmath>
 #include <limits>
 #include <sstream>
 
@@ -50,6 +52,10 @@ ControllerSettings completeSettings(const SystemModel& s, ControllerSettings c) 
   if (!(std::isfinite(c.rank_tolerance) && c.rank_tolerance > 0 && c.rank_tolerance < 1))
     throw InvalidArgument("rank_tolerance: expected a number in (0, 1), got " +
                           detail::fmt(c.rank_tolerance));
+  if (!(std::isfinite(c.closure_tolerance) && c.closure_tolerance > 0 &&
+        c.closure_tolerance < 1))
+    throw InvalidArgument("closure_tolerance: expected a number in (0, 1), got " +
+                          detail::fmt(c.closure_tolerance));
   if (s.nv() < 2 * k)
     throw InvalidArgument("robot: eq. (21) needs nv >= 2k = " + std::to_string(2 * k) +
                           " degrees of freedom, got nv = " + std::to_string(s.nv()));
@@ -66,31 +72,75 @@ Controller::Controller(const SystemModel& system, const ControllerSettings& sett
       ws_(*system_),
       q_(system_->neutralConfiguration()),
       v_(Eigen::VectorXd::Zero(system_->nv())),
-      a_des_(Eigen::VectorXd::Constant(system_->nv(), std::numeric_limits<double>::quiet_NaN())) {
+      a_des_(Eigen::VectorXd::Constant(system_->nv(), std::numeric_limits<double>::quiet_NaN())),
+      closure_(Eigen::VectorXd::Zero(system_->k())) {
   ws_.inverse_dynamics.W_llt.compute(settings_.W_tau);
   ws_.tau0 = -settings_.b_tau;
 }
 
-void Controller::computeRobotTerms(const Eigen::Ref<const Eigen::VectorXd>& q,
-                                   const Eigen::Ref<const Eigen::VectorXd>& v) {
+bool Controller::checkState(const Eigen::Ref<const Eigen::VectorXd>& q,
+                            const Eigen::Ref<const Eigen::VectorXd>& v, StepReport& r) const {
   const SystemModel& s = *system_;
-  detail::checkVector(q, s.nq(), "q", "model.nq");
-  detail::checkVector(v, s.nv(), "v", "model.nv");
+  return detail::tryCheckVector(q, s.nq(), "q", "model.nq", r) &&
+         detail::tryCheckVector(v, s.nv(), "v", "model.nv", r);
+}
+
+bool Controller::tryCheckReference(const ObjectReference& ref, StepReport& r) const {
+  const int k = system_->k();
+  return detail::tryCheckVector(ref.position, 3, "reference.position", "3-D position", r) &&
+         detail::tryCheckRotation(ref.rotation, "reference.rotation", r) &&
+         detail::tryCheckVector(ref.velocity, k, "reference.velocity", "task dimension k", r) &&
+         detail::tryCheckVector(ref.acceleration, k, "reference.acceleration",
+                                "task dimension k", r);
+}
+
+void Controller::checkReference(const ObjectReference& reference) const {
+  StepReport r;
+  if (!tryCheckReference(reference, r)) throwIfFailed(r);
+}
+
+void Controller::robotTerms(const Eigen::Ref<const Eigen::VectorXd>& q,
+                            const Eigen::Ref<const Eigen::VectorXd>& v) {
   robot_terms_ready_ = terms_ready_ = false;
   q_ = q;
   v_ = v;
-  bimanual::computeRobotTerms(s, ws_.robot, q, v);
+  bimanual::computeRobotTerms(*system_, ws_.robot, q, v);
   robot_terms_ready_ = true;
 }
 
-void Controller::computeTermsFromRobotTerms() {
+void Controller::computeRobotTerms(const Eigen::Ref<const Eigen::VectorXd>& q,
+                                   const Eigen::Ref<const Eigen::VectorXd>& v) {
+  report_ = StepReport{};
+  if (!checkState(q, v, report_)) throwIfFailed(report_);
+  robotTerms(q, v);
+}
+
+bool Controller::termsFromRobotTerms(StepReport& r) {
   const SystemModel& s = *system_;
   terms_ready_ = false;
   computeGraspMap(s, ws_.robot, ws_.grasp);
   computeGraspJacobian(s, ws_.robot, ws_.grasp, ws_.grasp_jacobian);
   computeCombinedDynamics(s, ws_.robot, ws_.grasp, ws_.grasp_jacobian, ws_.dynamics);
-  computeProjector(ws_.grasp_jacobian.J_g, settings_.rank_tolerance, ws_.projector);
+  Projector& p = ws_.projector;
+  const bool ok = tryComputeProjector(ws_.grasp_jacobian.J_g, settings_.rank_tolerance, p);
+  r.pivot = p.min_abs_diag_R;
+  if (!ok) {
+    r.status = Status::Singular;
+    r.check = Check::GraspJacobianRank;
+    r.what = "J_g (eq. 7)";
+    r.expected = s.k();
+    r.received = p.rank;
+    r.value = p.min_abs_diag_R;
+    r.bound = settings_.rank_tolerance;
+    return false;
+  }
   terms_ready_ = true;
+  return true;
+}
+
+void Controller::computeTermsFromRobotTerms() {
+  report_ = StepReport{};
+  if (!termsFromRobotTerms(report_)) throwIfFailed(report_);
 }
 
 void Controller::computeTerms(const Eigen::Ref<const Eigen::VectorXd>& q,
@@ -99,47 +149,78 @@ void Controller::computeTerms(const Eigen::Ref<const Eigen::VectorXd>& q,
   computeTermsFromRobotTerms();
 }
 
-void Controller::checkReference(const ObjectReference& r) const {
-  const int k = system_->k();
-  detail::checkVector(r.position, 3, "reference.position", "3-D position");
-  detail::checkRotation(r.rotation, "reference.rotation");
-  detail::checkVector(r.velocity, k, "reference.velocity", "task dimension k");
-  detail::checkVector(r.acceleration, k, "reference.acceleration", "task dimension k");
+bool Controller::desiredAcceleration(const ObjectReference& reference, StepReport& r) {
+  ObjectTask& task = ws_.task;
+  const bool ok =
+      tryComputeObjectTask(*system_, ws_.grasp, ws_.grasp_jacobian, reference, settings_.gains,
+                           q_, v_, settings_.rank_tolerance, task);
+  r.pivot = std::min(ws_.projector.min_abs_diag_R, task.min_abs_diag_R);
+  if (!ok) {
+    r.status = Status::Singular;
+    r.check = Check::TaskRank;
+    r.what = "K = [J_g; J_ob] (eq. 21)";
+    r.expected = 2 * system_->k();
+    r.received = task.rank;
+    r.value = task.min_abs_diag_R;
+    r.bound = settings_.rank_tolerance;
+    return false;
+  }
+  return true;
 }
 
 const Eigen::VectorXd& Controller::computeDesiredAcceleration(const ObjectReference& reference) {
   if (!terms_ready_)
     throw CallOrderError(
         "desired acceleration: call computeTerms(q, v) (Python: compute_terms) first");
-  checkReference(reference);
-  computeObjectTask(*system_, ws_.grasp, ws_.grasp_jacobian, reference, settings_.gains, q_, v_,
-                    settings_.rank_tolerance, ws_.task);
+  report_ = StepReport{};
+  if (!tryCheckReference(reference, report_) || !desiredAcceleration(reference, report_))
+    throwIfFailed(report_);
   return ws_.task.a_des;
 }
 
-const Eigen::VectorXd& Controller::computeTorque(const Eigen::Ref<const Eigen::VectorXd>& a_des) {
-  if (!terms_ready_)
-    throw CallOrderError("torque: call computeTerms(q, v) (Python: compute_terms) first");
+bool Controller::torque(StepReport& r) {
   const SystemModel& s = *system_;
-  detail::checkVector(a_des, s.nv(), "a_des", "model.nv");
-  a_des_ = a_des;
   const Eigen::MatrixXd& S = s.actuation();
   InverseDynamics& id = ws_.inverse_dynamics;
   const Eigen::VectorXd* tau0 = &ws_.tau0;
   if (settings_.cost == CostKind::ContactForce) {
     // Eq. (15): the contact-force cost as a torque cost with a state-dependent weight.
-    computeHandJacobianQR(ws_.robot.J, settings_.rank_tolerance, ws_.hand_qr);
+    // W_c = C^T W_lambda C, C = R^-1 Q^T, has the squared condition number of J: J's pivots are
+    // held to the square root of the tolerance, so that kappa(W_c) stays below 1 /
+    // rank_tolerance and the Cholesky below cannot fail by rounding (a monotone test).
+    HandJacobianQR& f = ws_.hand_qr;
+    const double hand_tolerance = std::sqrt(settings_.rank_tolerance);
+    if (!tryComputeHandJacobianQR(ws_.robot.J, hand_tolerance, f)) {
+      r.status = Status::Singular;
+      r.check = Check::HandJacobianConditioning;
+      r.what = "J = [J_a; J_b] (eq. 15)";
+      r.expected = 2 * s.k();
+      r.received = f.rank;
+      r.value = f.min_abs_diag_R;
+      r.bound = hand_tolerance;
+      return false;
+    }
     actuatedProjector(ws_.projector.P, S, id.A);
-    computeContactForceCost(ws_.hand_qr, settings_.W_lambda, S, ws_.robot.M, ws_.robot.h, a_des_,
-                            id.A, ws_.contact_cost);
+    computeContactForceCost(f, settings_.W_lambda, S, ws_.robot.M, ws_.robot.h, a_des_, id.A,
+                            ws_.contact_cost);
     id.W_llt.compute(ws_.contact_cost.W_tau);
-    if (id.W_llt.info() != Eigen::Success)
-      throw SingularConfiguration(
-          "W_lambda: the contact-force cost is not strictly convex on the constraint-consistent "
-          "torques here (S W_c S^T + alpha A^T A is not positive definite)");
+    if (id.W_llt.info() != Eigen::Success) {
+      r.status = Status::Singular;
+      r.check = Check::NotConvex;
+      r.what = "W_lambda (eq. 15)";
+      return false;
+    }
     tau0 = &ws_.contact_cost.tau0;
   }
-  factorizeWeightedInverse(ws_.projector.P, S, settings_.rank_tolerance, id);
+  if (!tryFactorizeWeightedInverse(ws_.projector.P, S, settings_.rank_tolerance, id)) {
+    r.status = Status::Singular;
+    r.check = Check::ActuationRank;
+    r.what = "P S^T (eq. 10)";
+    r.expected = static_cast<int>(id.A.rows());
+    r.value = id.min_pivot;
+    r.bound = id.max_pivot;
+    return false;
+  }
   bimanual::computeTorque(ws_.projector.P, ws_.dynamics.M_hat, ws_.dynamics.h_hat, a_des_, *tau0,
                           id);
   const GraspMap& g = ws_.grasp;
@@ -148,27 +229,96 @@ const Eigen::VectorXd& Controller::computeTorque(const Eigen::Ref<const Eigen::V
                       g.G_oa, g.G_ob_inv, ws_.dynamics.M_o, ws_.dynamics.h_o, gj.J_ob,
                       gj.Jdot_ob_v, ws_.contact);
   computeForceDecomposition(g.G_o, ws_.contact.lambda, ws_.split);
-  if (!id.tau.allFinite() || !ws_.contact.lambda.allFinite())
-    throw SingularConfiguration("tau: the computation gave non-finite values (ill-conditioned "
-                                "configuration); smallest |diag(R_hat)| = " +
-                                detail::fmt(ws_.projector.min_abs_diag_R));
-  return id.tau;
+  const bool tau_ok = id.tau.allFinite();
+  if (!tau_ok || !ws_.contact.lambda.allFinite()) {
+    r.status = Status::NonFinite;
+    r.check = Check::NonFiniteResult;
+    r.what = tau_ok ? "lambda" : "tau";
+    if (r.pivot == 0) r.pivot = ws_.projector.min_abs_diag_R;
+    return false;
+  }
+  return true;
+}
+
+const Eigen::VectorXd& Controller::computeTorque(const Eigen::Ref<const Eigen::VectorXd>& a_des) {
+  if (!terms_ready_)
+    throw CallOrderError("torque: call computeTerms(q, v) (Python: compute_terms) first");
+  report_ = StepReport{};
+  report_.pivot = ws_.projector.min_abs_diag_R;
+  if (!detail::tryCheckVector(a_des, system_->nv(), "a_des", "model.nv", report_))
+    throwIfFailed(report_);
+  a_des_ = a_des;
+  if (!torque(report_)) throwIfFailed(report_);
+  return ws_.inverse_dynamics.tau;
+}
+
+bool Controller::checkClosure(StepReport& r) {
+  const GraspJacobian& gj = ws_.grasp_jacobian;
+  const Eigen::VectorXd& a = ws_.task.a_des;
+  // O(nk): r = J_g a + Jdot_g v, scale = |J_g|_inf |a|_inf + |Jdot_g v|_inf.
+  closure_ = gj.Jdot_g_v;
+  closure_.noalias() += gj.J_g * a;
+  closure_residual_ = closure_.cwiseAbs().maxCoeff();
+  const double scale = gj.J_g.cwiseAbs().rowwise().sum().maxCoeff() * a.cwiseAbs().maxCoeff() +
+                       gj.Jdot_g_v.cwiseAbs().maxCoeff();
+  const double bound = settings_.closure_tolerance * scale;
+  if (closure_residual_ <= bound) return true;  // false for NaN
+  const bool finite = std::isfinite(closure_residual_) && std::isfinite(scale);
+  r.status = finite ? Status::Singular : Status::NonFinite;
+  r.check = finite ? Check::Closure : Check::NonFiniteResult;
+  r.what = finite ? "a_des (J_g a_des + Jdot_g v = 0)" : "a_des";
+  r.value = closure_residual_;
+  r.bound = bound;
+  return false;
+}
+
+Status Controller::fail(StepReport& r) {
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  ws_.inverse_dynamics.tau.setConstant(nan);
+  ws_.contact.lambda.setConstant(nan);
+  ws_.contact.lambda_a.setConstant(nan);
+  ws_.contact.lambda_b.setConstant(nan);
+  ws_.split.lambda_m.setConstant(nan);
+  ws_.split.lambda_s.setConstant(nan);
+  ws_.task.a_des.setConstant(nan);
+  a_des_.setConstant(nan);
+  return r.status;
+}
+
+Status Controller::stepFromRobotTermsNoThrow(const ObjectReference& reference,
+                                             bool reference_checked) {
+  if (!(reference_checked || tryCheckReference(reference, report_)) ||
+      !termsFromRobotTerms(report_) || !desiredAcceleration(reference, report_))
+    return fail(report_);
+  a_des_ = ws_.task.a_des;
+  if (!checkClosure(report_) || !torque(report_)) return fail(report_);
+  return Status::Ok;
 }
 
 const Eigen::VectorXd& Controller::stepFromRobotTerms(const ObjectReference& reference) {
   if (!robot_terms_ready_)
     throw CallOrderError(
         "stepFromRobotTerms: call computeRobotTerms(q, v) (Python: compute_robot_terms) first");
-  computeTermsFromRobotTerms();
-  computeDesiredAcceleration(reference);
-  return computeTorque(ws_.task.a_des);
+  report_ = StepReport{};
+  if (stepFromRobotTermsNoThrow(reference, false) != Status::Ok) throwIfFailed(report_);
+  return ws_.inverse_dynamics.tau;
+}
+
+Status Controller::tryStep(const Eigen::Ref<const Eigen::VectorXd>& q,
+                           const Eigen::Ref<const Eigen::VectorXd>& v,
+                           const ObjectReference& reference) {
+  report_ = StepReport{};
+  // Validation before any Pinocchio or Eigen call.
+  if (!checkState(q, v, report_) || !tryCheckReference(reference, report_)) return fail(report_);
+  robotTerms(q, v);
+  return stepFromRobotTermsNoThrow(reference, /*reference_checked=*/true);
 }
 
 const Eigen::VectorXd& Controller::step(const Eigen::Ref<const Eigen::VectorXd>& q,
                                         const Eigen::Ref<const Eigen::VectorXd>& v,
                                         const ObjectReference& reference) {
-  computeRobotTerms(q, v);
-  return stepFromRobotTerms(reference);
+  if (tryStep(q, v, reference) != Status::Ok) throwIfFailed(report_);
+  return ws_.inverse_dynamics.tau;
 }
 
 const Eigen::MatrixXd& Controller::weight() const {

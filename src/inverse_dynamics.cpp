@@ -28,23 +28,29 @@ void actuatedProjector(const Eigen::Ref<const Eigen::MatrixXd>& P,
     A.noalias() = P * S.transpose();
 }
 
-void factorizeWeightedInverse(const Eigen::Ref<const Eigen::MatrixXd>& P,
-                              const Eigen::Ref<const Eigen::MatrixXd>& S, double rank_tolerance,
-                              InverseDynamics& id) {
+bool tryFactorizeWeightedInverse(const Eigen::Ref<const Eigen::MatrixXd>& P,
+                                 const Eigen::Ref<const Eigen::MatrixXd>& S,
+                                 double rank_tolerance, InverseDynamics& id) {
   actuatedProjector(P, S, id.A);
   id.Winv_At = id.A.transpose();
   id.W_llt.solveInPlace(id.Winv_At);
   id.gram.noalias() = id.A * id.Winv_At;
   id.gram_llt.compute(id.gram);
   const auto L = id.gram_llt.matrixLLT().diagonal();
-  const double lmax = id.gram.diagonal().maxCoeff();
-  const double lmin = id.gram_llt.info() == Eigen::Success ? L.cwiseAbs2().minCoeff() : 0.0;
-  if (!(lmin > rank_tolerance * rank_tolerance * std::max(lmax, 1e-300))) {
+  id.max_pivot = id.gram.diagonal().maxCoeff();
+  id.min_pivot = id.gram_llt.info() == Eigen::Success ? L.cwiseAbs2().minCoeff() : 0.0;
+  return id.min_pivot > rank_tolerance * rank_tolerance * std::max(id.max_pivot, 1e-300);
+}
+
+void factorizeWeightedInverse(const Eigen::Ref<const Eigen::MatrixXd>& P,
+                              const Eigen::Ref<const Eigen::MatrixXd>& S, double rank_tolerance,
+                              InverseDynamics& id) {
+  if (!tryFactorizeWeightedInverse(P, S, rank_tolerance, id)) {
     std::ostringstream msg;
     msg << "S: P S^T must have full row rank nv - k = " << id.A.rows()
         << " so that the actuation can produce every constraint-consistent motion; got "
            "smallest pivot of (P S^T) W^-1 (P S^T)^T = "
-        << detail::fmt(lmin) << " (largest " << detail::fmt(lmax) << ")";
+        << detail::fmt(id.min_pivot) << " (largest " << detail::fmt(id.max_pivot) << ")";
     throw SingularConfiguration(msg.str());
   }
 }

@@ -1,6 +1,7 @@
 #include "bimanual/object_model.hpp"
 
 #include "bimanual/errors.hpp"
+#include "bimanual/validation.hpp"
 
 #include <Eigen/LU>
 
@@ -66,7 +67,7 @@ void checkRigid(const Eigen::Matrix4d& T, const char* name) {
 
 void ObjectModel::validate() const {
   detail::checkPositive(mass, "object.mass");
-  detail::checkWeight(inertia, 3, "object.inertia");
+  validateObjectInertia(inertia, "object.inertia");
   checkRigid(grasp_a, "object.grasp_a");
   checkRigid(grasp_b, "object.grasp_b");
 }

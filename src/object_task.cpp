@@ -1,6 +1,7 @@
 #include "bimanual/object_task.hpp"
 
 #include "bimanual/errors.hpp"
+#include "bimanual/projector.hpp"
 
 #include <cmath>
 #include <limits>
@@ -29,13 +30,14 @@ ObjectReference ObjectReference::spatial(const Eigen::Matrix4d& pose,
   return r;
 }
 
-ObjectTask::ObjectTask(int nv, int k) : KKt_llt(2 * k) {
+ObjectTask::ObjectTask(int nv, int k) : qr(nv, 2 * k) {
   const double nan = std::numeric_limits<double>::quiet_NaN();
   error.setConstant(k, nan);
   a_o.setConstant(k, nan);
   K.setConstant(2 * k, nv, nan);
   rhs.setConstant(2 * k, nan);
-  KKt.setConstant(2 * k, 2 * k, nan);
+  Q.setConstant(nv, nv, nan);
+  householder_workspace.setZero(nv);
   y.setConstant(2 * k, nan);
   dv.setConstant(k, nan);
   a_posture.setZero(nv);
@@ -55,11 +57,11 @@ void objectPoseError(TaskSpace space, const ObjectReference& ref, const GraspMap
   }
 }
 
-void computeObjectTask(const SystemModel& system, const GraspMap& g, const GraspJacobian& gj,
-                       const ObjectReference& ref, const ObjectTaskGains& gains,
-                       const Eigen::Ref<const Eigen::VectorXd>& q,
-                       const Eigen::Ref<const Eigen::VectorXd>& v, double rank_tolerance,
-                       ObjectTask& task) {
+bool tryComputeObjectTask(const SystemModel& system, const GraspMap& g, const GraspJacobian& gj,
+                          const ObjectReference& ref, const ObjectTaskGains& gains,
+                          const Eigen::Ref<const Eigen::VectorXd>& q,
+                          const Eigen::Ref<const Eigen::VectorXd>& v, double rank_tolerance,
+                          ObjectTask& task) {
   const int k = system.k();
   objectPoseError(system.taskSpace(), ref, g, task.error);
   task.a_o = ref.acceleration;
@@ -80,23 +82,43 @@ void computeObjectTask(const SystemModel& system, const GraspMap& g, const Grasp
     task.rhs.noalias() -= task.K * task.a_posture;
   }
 
-  task.KKt.noalias() = task.K * task.K.transpose();
-  task.KKt_llt.compute(task.KKt);
-  const double dmin = task.KKt_llt.info() == Eigen::Success
-                          ? task.KKt_llt.matrixLLT().diagonal().cwiseAbs2().minCoeff()
-                          : 0.0;
-  const double dmax = task.KKt.diagonal().maxCoeff();
-  if (!(dmin > rank_tolerance * rank_tolerance * std::max(1.0, dmax))) {
+  // K^T = Q [R; 0]; rank by the diagonal of R, as for J_g in the projector.
+  const int k2 = 2 * k;
+  task.qr.compute(task.K.transpose());
+  task.rank = qrDiagonalRank(task.qr.matrixQR(), rank_tolerance, task.min_abs_diag_R,
+                             task.max_abs_diag_R);
+  if (task.rank < k2) {
+    task.a_des.setConstant(std::numeric_limits<double>::quiet_NaN());
+    return false;
+  }
+  // Minimum-norm solution of K a = rhs: K = R^T Q_1^T, a = Q_1 R^-T rhs.
+  task.y = task.rhs;
+  task.qr.matrixQR()
+      .topLeftCorner(k2, k2)
+      .triangularView<Eigen::Upper>()
+      .transpose()
+      .solveInPlace(task.y);
+  task.qr.householderQ().evalTo(task.Q, task.householder_workspace);
+  task.a_des.noalias() = task.Q.leftCols(k2) * task.y;
+  if (posture) task.a_des += task.a_posture;
+  return true;
+}
+
+void computeObjectTask(const SystemModel& system, const GraspMap& g, const GraspJacobian& gj,
+                       const ObjectReference& ref, const ObjectTaskGains& gains,
+                       const Eigen::Ref<const Eigen::VectorXd>& q,
+                       const Eigen::Ref<const Eigen::VectorXd>& v, double rank_tolerance,
+                       ObjectTask& task) {
+  if (!tryComputeObjectTask(system, g, gj, ref, gains, q, v, rank_tolerance, task)) {
+    const int k = system.k();
     std::ostringstream msg;
     msg << "object task: [J_g; J_ob] must have rank 2k = " << 2 * k
-        << " for eq. (21); got smallest pivot " << detail::fmt(dmin)
-        << " of [J_g; J_ob][J_g; J_ob]^T: the arms are at a singular configuration";
+        << " for eq. (21); got smallest pivot |diag(R)| = " << detail::fmt(task.min_abs_diag_R)
+        << " <= rank_tolerance = " << detail::fmt(rank_tolerance) << " (rank " << task.rank
+        << " of " << 2 * k
+        << ", QR of [J_g; J_ob]^T): the arms are at a singular configuration";
     throw SingularConfiguration(msg.str());
   }
-  task.y = task.rhs;
-  task.KKt_llt.solveInPlace(task.y);
-  task.a_des.noalias() = task.K.transpose() * task.y;
-  if (posture) task.a_des += task.a_posture;
 }
 
 }  // namespace bimanual

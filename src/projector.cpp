@@ -17,26 +17,40 @@ Projector::Projector(int nv, int k) : qr(nv, k) {
   householder_workspace.setZero(nv);
 }
 
-void computeProjector(const Eigen::Ref<const Eigen::MatrixXd>& J_g, double rank_tolerance,
-                      Projector& p) {
+int qrDiagonalRank(const Eigen::Ref<const Eigen::MatrixXd>& QR, double rank_tolerance,
+                   double& dmin, double& dmax) {
+  const auto d = QR.diagonal().cwiseAbs();
+  dmin = d.minCoeff();
+  dmax = d.maxCoeff();
+  const double threshold = rank_tolerance * std::max(1.0, dmax);
+  int rank = 0;
+  for (Eigen::Index i = 0; i < d.size(); ++i) rank += d[i] > threshold;  // NaN: not counted
+  return rank;
+}
+
+bool tryComputeProjector(const Eigen::Ref<const Eigen::MatrixXd>& J_g, double rank_tolerance,
+                         Projector& p) {
   const Eigen::Index k = J_g.rows();
   p.qr.compute(J_g.transpose());
   p.qr.householderQ().evalTo(p.Q_hat, p.householder_workspace);
   p.R_hat = p.qr.matrixQR().topRows(k).triangularView<Eigen::Upper>();
-  const auto d = p.R_hat.diagonal().cwiseAbs();
-  p.min_abs_diag_R = d.minCoeff();
-  p.max_abs_diag_R = d.maxCoeff();
-  const double threshold = rank_tolerance * std::max(1.0, p.max_abs_diag_R);
-  if (!(p.min_abs_diag_R > threshold)) {
-    Eigen::Index rank = 0;
-    for (Eigen::Index i = 0; i < k; ++i) rank += d[i] > threshold;
+  p.rank = qrDiagonalRank(p.qr.matrixQR(), rank_tolerance, p.min_abs_diag_R,
+                          p.max_abs_diag_R);
+  if (p.rank < k) return false;
+  p.P = p.Q_hat.rightCols(p.Q_hat.cols() - k).transpose();
+  return true;
+}
+
+void computeProjector(const Eigen::Ref<const Eigen::MatrixXd>& J_g, double rank_tolerance,
+                      Projector& p) {
+  if (!tryComputeProjector(J_g, rank_tolerance, p)) {
     std::ostringstream msg;
     msg << "grasp Jacobian: smallest |diag(R)| = " << detail::fmt(p.min_abs_diag_R)
-        << " <= rank_tolerance = " << detail::fmt(rank_tolerance) << " (J_g rank " << rank
-        << " of " << k << "): the arms are at a singular configuration (stretched or aligned)";
+        << " <= rank_tolerance = " << detail::fmt(rank_tolerance) << " (J_g rank " << p.rank
+        << " of " << J_g.rows()
+        << "): the arms are at a singular configuration (stretched or aligned)";
     throw SingularConfiguration(msg.str());
   }
-  p.P = p.Q_hat.rightCols(p.Q_hat.cols() - k).transpose();
 }
 
 Eigen::MatrixXd projectorPseudoInverse(const Eigen::Ref<const Eigen::MatrixXd>& J_g) {

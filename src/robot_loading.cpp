@@ -1,6 +1,7 @@
 // SystemModel from URDF: the only translation unit that includes Pinocchio's URDF parser.
 #include "bimanual/errors.hpp"
 #include "bimanual/system_model.hpp"
+#include "bimanual/validation.hpp"
 
 #include <pinocchio/algorithm/joint-configuration.hpp>
 #include <pinocchio/algorithm/model.hpp>
@@ -8,6 +9,7 @@
 #include <pinocchio/parsers/urdf.hpp>
 
 #include <filesystem>
+#include <fstream>
 #include <sstream>
 
 namespace bimanual {
@@ -16,16 +18,9 @@ namespace {
 pinocchio::Model lockJoints(const pinocchio::Model& full, const std::vector<std::string>& locked,
                             const Eigen::VectorXd& q_locked) {
   if (locked.empty()) return full;
+  validateLockedJoints(full, locked);
   std::vector<pinocchio::JointIndex> ids;
-  for (const auto& name : locked) {
-    if (!full.existJointName(name)) {
-      std::ostringstream msg;
-      msg << "locked_joints: unknown joint '" << name << "'; the model's joints are:";
-      for (std::size_t j = 1; j < full.names.size(); ++j) msg << " " << full.names[j];
-      throw InvalidArgument(msg.str());
-    }
-    ids.push_back(full.getJointId(name));
-  }
+  for (const auto& name : locked) ids.push_back(full.getJointId(name));
   Eigen::VectorXd q = q_locked.size() == 0 ? pinocchio::neutral(full) : q_locked;
   detail::checkVector(q, full.nq, "q_locked", "nq of the full URDF model");
   return pinocchio::buildReducedModel(full, ids, q);
@@ -46,6 +41,12 @@ SystemModel SystemModel::fromUrdfFile(const std::string& path, const std::string
   if (!std::filesystem::is_regular_file(path))
     throw ModelFileError("urdf: expected the path of an existing URDF file, got '" + path +
                          "' (no such file)");
+  {
+    std::ifstream in(path);
+    std::ostringstream text;
+    text << in.rdbuf();
+    validateUrdfInertials(text.str(), "urdf '" + path + "'");
+  }
   pinocchio::Model full;
   try {
     pinocchio::urdf::buildModel(path, full);
@@ -60,6 +61,7 @@ SystemModel SystemModel::fromUrdfString(const std::string& xml, const std::strin
                                         const ObjectModel& object,
                                         const std::vector<std::string>& locked_joints,
                                         const Eigen::VectorXd& q_locked) {
+  validateUrdfInertials(xml, "urdf");
   pinocchio::Model full;
   try {
     pinocchio::urdf::buildModelFromXML(xml, full);

@@ -1,6 +1,7 @@
 #include "bimanual/system_model.hpp"
 
 #include "bimanual/errors.hpp"
+#include "bimanual/validation.hpp"
 
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/joint-configuration.hpp>
@@ -26,7 +27,7 @@ pinocchio::FrameIndex findFrame(const pinocchio::Model& model, const std::string
 
 SystemModel::SystemModel(const pinocchio::Model& robot, const std::string& frame_a,
                          const std::string& frame_b, TaskSpace space, const ObjectModel& object)
-    : robot_(std::make_unique<pinocchio::Model>(robot)),
+    : robot_((validateRobotModel(robot, "robot"), std::make_unique<pinocchio::Model>(robot))),
       frame_a_(frame_a),
       frame_b_(frame_b),
       space_(space),
@@ -42,6 +43,7 @@ SystemModel::SystemModel(const pinocchio::Model& robot, const std::string& frame
   damping_ = Eigen::VectorXd::Zero(robot_->nv);
   S_ = Eigen::MatrixXd::Identity(robot_->nv, robot_->nv);
   q_reference_ = pinocchio::neutral(*robot_);
+  validateMassMatrixAt(*robot_, q_reference_, "at the neutral configuration");
 }
 
 SystemModel::SystemModel(const SystemModel& other)

@@ -68,12 +68,28 @@ void ModelFreeController::reset() {
   H_used_.setZero();
 }
 
-const Eigen::VectorXd& ModelFreeController::step(const Eigen::Ref<const Eigen::VectorXd>& q,
-                                                 const Eigen::Ref<const Eigen::VectorXd>& v,
-                                                 const ObjectReference& reference,
-                                                 const Eigen::Ref<const Eigen::VectorXd>& a_measured) {
+Status ModelFreeController::fail() {
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  tau_.setConstant(nan);
+  lambda_hat_.setConstant(nan);
+  have_prev_ = false;
+  return report_.status;
+}
+
+Status ModelFreeController::tryStep(const Eigen::Ref<const Eigen::VectorXd>& q,
+                                    const Eigen::Ref<const Eigen::VectorXd>& v,
+                                    const ObjectReference& reference,
+                                    const Eigen::Ref<const Eigen::VectorXd>& a_measured) {
   const SystemModel& s = base_.system();
-  detail::checkVector(a_measured, s.nv(), "a_measured", "model.nv");
+  report_ = StepReport{};
+  // Validation before any computation; a bad input leaves the estimates untouched.
+  if (!detail::tryCheckVector(a_measured, s.nv(), "a_measured", "model.nv", report_) ||
+      !base_.checkState(q, v, report_) || !base_.tryCheckReference(reference, report_)) {
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    tau_.setConstant(nan);
+    lambda_hat_.setConstant(nan);
+    return report_.status;
+  }
 
   // Eq. (19): the estimate of the previous step, now that its acceleration is measured.
   if (have_prev_) {
@@ -88,15 +104,27 @@ const Eigen::VectorXd& ModelFreeController::step(const Eigen::Ref<const Eigen::V
   if (ready_) H_used_ = ring_[ring_head_];
   else H_used_.setZero();  // InitialEstimate::StaticHold: set below, once P is known
 
-  base_.computeTerms(q, v);
-  base_.computeDesiredAcceleration(reference);
+  base_.report_ = StepReport{};
+  base_.robotTerms(q, v);
+  if (!base_.termsFromRobotTerms(report_) || !base_.desiredAcceleration(reference, report_) ||
+      !base_.checkClosure(report_))
+    return fail();
   const Workspace& ws = base_.workspace();
   const Eigen::MatrixXd& P = ws.projector.P;
   const Eigen::MatrixXd& S = s.actuation();
   const Eigen::VectorXd& a_des = ws.task.a_des;
+  const double tol = base_.settings().rank_tolerance;
 
   // M + J_b^T M_bar_1 J_b = M + J_ob^T M_bar_o J_ob with the rough object (the workspace's M_hat).
-  factorizeWeightedInverse(P, S, base_.settings().rank_tolerance, id_);
+  if (!tryFactorizeWeightedInverse(P, S, tol, id_)) {
+    report_.status = Status::Singular;
+    report_.check = Check::ActuationRank;
+    report_.what = "P S^T (eq. 17)";
+    report_.expected = static_cast<int>(id_.A.rows());
+    report_.value = id_.min_pivot;
+    report_.bound = id_.max_pivot;
+    return fail();
+  }
   PM_.noalias() = P * ws.dynamics.M_hat;
   Ph_.noalias() = P * ws.robot.h;
   // tau_nom(a_des) = A^# (P M_bar_hat a_des + P h), eq. (17) without the unknown terms.
@@ -121,11 +149,33 @@ const Eigen::VectorXd& ModelFreeController::step(const Eigen::Ref<const Eigen::V
   have_prev_ = true;
 
   // Eq. (14): the force prediction from the arms' own dynamics.
-  computeHandJacobianQR(ws.robot.J, base_.settings().rank_tolerance, hand_qr_);
+  if (!tryComputeHandJacobianQR(ws.robot.J, tol, hand_qr_)) {
+    report_.status = Status::Singular;
+    report_.check = Check::HandJacobianRank;
+    report_.what = "J = [J_a; J_b] (eq. 14)";
+    report_.expected = 2 * s.k();
+    report_.received = hand_qr_.rank;
+    report_.value = hand_qr_.min_abs_diag_R;
+    report_.bound = tol;
+    return fail();
+  }
   computeContactForceFromArms(hand_qr_, ws.robot.M, ws.robot.h, S, a_des, tau_, scratch_nv_,
                               lambda_hat_);
-  if (!tau_.allFinite())
-    throw SingularConfiguration("tau: the model-free step gave non-finite values");
+  const bool tau_ok = tau_.allFinite();
+  if (!tau_ok || !lambda_hat_.allFinite()) {
+    report_.status = Status::NonFinite;
+    report_.check = Check::NonFiniteResult;
+    report_.what = tau_ok ? "lambda" : "tau";
+    return fail();
+  }
+  return Status::Ok;
+}
+
+const Eigen::VectorXd& ModelFreeController::step(const Eigen::Ref<const Eigen::VectorXd>& q,
+                                                 const Eigen::Ref<const Eigen::VectorXd>& v,
+                                                 const ObjectReference& reference,
+                                                 const Eigen::Ref<const Eigen::VectorXd>& a_measured) {
+  if (tryStep(q, v, reference, a_measured) != Status::Ok) throwIfFailed(report_);
   return tau_;
 }
 

@@ -14,6 +14,7 @@
 #include "bimanual/paper_planar_system.hpp"
 #include "bimanual/projector.hpp"
 #include "bimanual/robot_terms.hpp"
+#include "bimanual/status.hpp"
 #include "bimanual/system_model.hpp"
 #include "bimanual/task_space.hpp"
 #include "bimanual/time_delay_estimation.hpp"

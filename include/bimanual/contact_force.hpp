@@ -18,12 +18,17 @@ struct HandJacobianQR {
   Eigen::MatrixXd Q;  ///< (nv, nv)
   Eigen::MatrixXd C;  ///< (2k, nv) R^-1 S_c Q^T
   Eigen::VectorXd householder_workspace;
-  double min_abs_diag_R = 0;
+  double min_abs_diag_R = 0, max_abs_diag_R = 0;  ///< of R in J^T = Q [R; 0]
+  int rank = 0;  ///< numerical rank of J by qrDiagonalRank (2k on success)
 };
 
 /// Factorises J^T. Throws SingularConfiguration if J has rank below 2k (needs nv >= 2k).
 void computeHandJacobianQR(const Eigen::Ref<const Eigen::MatrixXd>& J, double rank_tolerance,
                            HandJacobianQR& f);
+/// The same without exceptions: returns false (C left unset) if nv < 2k or J has rank below 2k
+/// by the test of qrDiagonalRank. Allocates nothing.
+bool tryComputeHandJacobianQR(const Eigen::Ref<const Eigen::MatrixXd>& J, double rank_tolerance,
+                              HandJacobianQR& f);
 
 struct ContactForce {
   ContactForce(int nv, int k);

@@ -3,6 +3,17 @@
 /// reference, the terms of section II, the desired acceleration (21), the torque (10) under the
 /// chosen cost (13) or (14)-(15), the contact forces (12) and (2), and their split (16).
 /// After construction a step allocates no heap memory.
+///
+/// Error model (status.hpp): tryStep returns a Status and records a StepReport (lastReport()),
+/// never throws and allocates nothing, also when it fails. On failure tau, lambda (and its
+/// parts) and a_des are NaN: an unset value cannot pass for a torque. step(...) is the throwing
+/// convenience layer: tryStep, then throwIfFailed(lastReport()) (InvalidArgument for
+/// InvalidInput, SingularConfiguration for Singular and NonFinite). A step checks, in order:
+/// the inputs (sizes, finite, |x| <= kInputBound, a rotation matrix), the rank of J_g (eq. 11)
+/// and of K = [J_g; J_ob] (eq. 21), both by the diagonal of a QR's R against rank_tolerance
+/// (qrDiagonalRank), the factorisations of the torque (eqs. 10, 14-15), then the results: the
+/// closure J_g a_des + Jdot_g v = 0 to closure_tolerance (relative to the scale of its terms,
+/// O(nk)) and finite tau, lambda.
 
 #include "bimanual/combined_dynamics.hpp"
 #include "bimanual/contact_force.hpp"
@@ -14,6 +25,7 @@
 #include "bimanual/object_task.hpp"
 #include "bimanual/projector.hpp"
 #include "bimanual/robot_terms.hpp"
+#include "bimanual/status.hpp"
 #include "bimanual/system_model.hpp"
 
 #include <Eigen/Core>
@@ -28,7 +40,10 @@ struct ControllerSettings {
   Eigen::VectorXd b_tau;     ///< (nu) linear torque cost, eq. (13); empty = zero
   Eigen::MatrixXd W_lambda;  ///< (2k, 2k) contact-force weight, eq. (14); empty = identity
   ObjectTaskGains gains;     ///< eq. (21); empty Kp, Kd = 100 I and 20 I
-  double rank_tolerance = 1e-9;  ///< relative threshold of the rank checks
+  double rank_tolerance = 1e-9;  ///< relative threshold of the rank checks (qrDiagonalRank)
+  /// Relative bound of the closure check after a step: |J_g a_des + Jdot_g v|_inf must not
+  /// exceed closure_tolerance * (|J_g|_inf |a_des|_inf + |Jdot_g v|_inf); in (0, 1).
+  double closure_tolerance = 1e-6;
 };
 
 /// Every buffer of one control step, named after the paper's symbols.
@@ -59,29 +74,42 @@ class Controller {
   const Workspace& workspace() const { return ws_; }
 
   /// Section II at (q, v): M, h, J_a, J_b, Jdot v, G_oa, G_ob, Gdot_ob, G_o, J_g, M_hat, h_hat,
-  /// z_o, v_o, and the projector of eq. (11). Checks sizes and finiteness.
+  /// z_o, v_o, and the projector of eq. (11). Checks sizes, finiteness and |x| <= kInputBound.
   /// Same as computeRobotTerms(q, v) followed by the rest of section II.
   void computeTerms(const Eigen::Ref<const Eigen::VectorXd>& q,
                     const Eigen::Ref<const Eigen::VectorXd>& v);
   /// The Pinocchio part of section II at (q, v) alone: the arms' M, h, J_a, J_b, J, Jdot_i v of
-  /// eq. (1) (workspace().robot). Checks sizes and finiteness. The split point of a step:
+  /// eq. (1) (workspace().robot). Checks sizes, finiteness and |x| <= kInputBound. The split
+  /// point of a step:
   /// step(q, v, r) is computeRobotTerms(q, v) then stepFromRobotTerms(r).
   void computeRobotTerms(const Eigen::Ref<const Eigen::VectorXd>& q,
                          const Eigen::Ref<const Eigen::VectorXd>& v);
   /// Everything of a step after the Pinocchio terms of the last computeRobotTerms: grasp map
   /// (2)-(5), grasp Jacobian (7), combined dynamics (8), projector (11), a_des of eq. (21), the
-  /// torque (10) and the forces (12), (2), (16). Returns tau. Throws CallOrderError before a
-  /// computeRobotTerms (or computeTerms). Allocates nothing.
+  /// torque (10) and the forces (12), (2), (16), with the checks of tryStep after the inputs
+  /// (reference, ranks, closure, finite results). Returns tau. Throws CallOrderError before a
+  /// computeRobotTerms (or computeTerms), else as step(). Allocates nothing on success.
   const Eigen::VectorXd& stepFromRobotTerms(const ObjectReference& reference);
   /// Eq. (21) at the state of the last computeTerms.
   const Eigen::VectorXd& computeDesiredAcceleration(const ObjectReference& reference);
-  /// Eqs. (10), (12), (2), (16) [and (14)-(15) for the contact-force cost] for a_des.
+  /// Eqs. (10), (12), (2), (16) [and (14)-(15) for the contact-force cost] for a_des. No
+  /// closure check: a_des is the caller's.
   const Eigen::VectorXd& computeTorque(const Eigen::Ref<const Eigen::VectorXd>& a_des);
   /// One control step: computeTerms, computeDesiredAcceleration, computeTorque (as
   /// computeRobotTerms, stepFromRobotTerms). Returns tau.
+  /// Throws the exception of the failing check (see tryStep and throwIfFailed).
   const Eigen::VectorXd& step(const Eigen::Ref<const Eigen::VectorXd>& q,
                               const Eigen::Ref<const Eigen::VectorXd>& v,
                               const ObjectReference& reference);
+  /// One control step without exceptions: the checks listed at the top of this file, then the
+  /// computation of step(). Returns lastReport().status; on failure tau, lambda and a_des are
+  /// NaN. Allocates nothing, also on failure.
+  Status tryStep(const Eigen::Ref<const Eigen::VectorXd>& q,
+                 const Eigen::Ref<const Eigen::VectorXd>& v, const ObjectReference& reference);
+  /// What the last step (tryStep, step, or one of its stages) found; status Ok after success.
+  const StepReport& lastReport() const { return report_; }
+  /// |J_g a_des + Jdot_g v|_inf at the last closure check (after a step).
+  double closureResidual() const { return closure_residual_; }
 
   /// Results of the last computeTorque / step.
   const Eigen::VectorXd& tau() const { return ws_.inverse_dynamics.tau; }
@@ -95,11 +123,27 @@ class Controller {
   const Eigen::MatrixXd& weight() const;
   const Eigen::VectorXd& tau0() const;
 
-  /// Checks an object reference (sizes, finite values, rotation matrix).
+  /// Checks an object reference (sizes, finite values, |x| <= kInputBound, rotation matrix).
   void checkReference(const ObjectReference& reference) const;
+  /// The same without exceptions: false and the detail in `report`. Allocates nothing.
+  bool tryCheckReference(const ObjectReference& reference, StepReport& report) const;
 
  private:
+  friend class ModelFreeController;  // chains the same stages with its own torque
+
+  // The stages of a step, without exceptions: each returns false and fills `report`.
+  bool checkState(const Eigen::Ref<const Eigen::VectorXd>& q,
+                  const Eigen::Ref<const Eigen::VectorXd>& v, StepReport& report) const;
+  void robotTerms(const Eigen::Ref<const Eigen::VectorXd>& q,
+                  const Eigen::Ref<const Eigen::VectorXd>& v);  // inputs checked
   /// Section II after the Pinocchio terms: grasp map, grasp Jacobian, combined dynamics, projector.
+  bool termsFromRobotTerms(StepReport& report);
+  bool desiredAcceleration(const ObjectReference& reference, StepReport& report);
+  bool torque(StepReport& report);  // eqs. (10), (12), (2), (16) for a_des_
+  /// Closure of ws_.task.a_des: |J_g a + Jdot_g v| small relative to its terms.
+  bool checkClosure(StepReport& report);
+  Status stepFromRobotTermsNoThrow(const ObjectReference& reference, bool reference_checked);
+  Status fail(StepReport& report);  // poisons the outputs with NaN, returns report.status
   void computeTermsFromRobotTerms();
 
   std::shared_ptr<const SystemModel> system_;
@@ -109,6 +153,9 @@ class Controller {
   Eigen::VectorXd a_des_;
   bool robot_terms_ready_ = false;  ///< ws_.robot holds the terms at (q_, v_)
   bool terms_ready_ = false;        ///< all of section II at (q_, v_)
+  StepReport report_;               ///< of the last step or stage
+  Eigen::VectorXd closure_;         ///< (k) J_g a_des + Jdot_g v
+  double closure_residual_ = 0;
 };
 
 }  // namespace bimanual

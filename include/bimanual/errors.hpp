@@ -2,7 +2,8 @@
 /// Exceptions of the bimanual library. Every message names the argument, what was expected and what
 /// was received; a numerical failure carries the measured number. The Python bindings raise
 /// InvalidArgumentError (a ValueError) and SingularConfigurationError (a RuntimeError) with the same
-/// text.
+/// text. The real-time step does not throw: Controller::tryStep returns a Status and records a
+/// StepReport (status.hpp); step() turns a bad report into these exceptions (throwIfFailed).
 
 #include <Eigen/Core>
 

@@ -22,6 +22,8 @@ struct InverseDynamics {
   Eigen::VectorXd tau;                   ///< (nu) the torque of eq. (10)
   Eigen::VectorXd rhs;                   ///< (nv) scratch: M_hat a_des + h_hat
   Eigen::VectorXd r;                     ///< (nv - k) scratch
+  /// Smallest and largest pivot of the last factorizeWeightedInverse: min L_ii^2, max gram_ii.
+  double min_pivot = 0, max_pivot = 0;
 };
 
 /// A = P S^T (nv - k, nu); a copy of P when S is the identity. Allocates nothing.
@@ -34,6 +36,11 @@ void actuatedProjector(const Eigen::Ref<const Eigen::MatrixXd>& P,
 void factorizeWeightedInverse(const Eigen::Ref<const Eigen::MatrixXd>& P,
                               const Eigen::Ref<const Eigen::MatrixXd>& S, double rank_tolerance,
                               InverseDynamics& id);
+/// The same without exceptions: returns false when P S^T has rank below nv - k (pivots in
+/// id.min_pivot, id.max_pivot). Allocates nothing.
+bool tryFactorizeWeightedInverse(const Eigen::Ref<const Eigen::MatrixXd>& P,
+                                 const Eigen::Ref<const Eigen::MatrixXd>& S,
+                                 double rank_tolerance, InverseDynamics& id);
 
 /// out = A^# y (nu) for y (nv - k), with the factorisation of factorizeWeightedInverse.
 void applyWeightedInverse(InverseDynamics& id, const Eigen::Ref<const Eigen::VectorXd>& y,

@@ -8,12 +8,16 @@
 /// The pose error e is (x, y, wrap(theta_des - theta)) in the plane and
 /// (p_des - p_o, log3(R_des R_o^T)) in space (world-frame rotation vector, not Euler angles).
 /// With nv > 2k a joint-space posture task acts in the null space of [J_g; J_ob].
+/// K = [J_g; J_ob] is factorised as K^T = Q [R; 0] (Householder QR) and its rank decided by the
+/// diagonal of R against the relative tolerance (qrDiagonalRank), the same test as the
+/// projector's for J_g; the minimum-norm solution is then a = Q_1 R^-T rhs. (A Cholesky of K K^T
+/// squares the condition number, and its rank test was fooled by rounding at a singularity.)
 
 #include "bimanual/grasp_jacobian.hpp"
 #include "bimanual/grasp_map.hpp"
 
-#include <Eigen/Cholesky>
 #include <Eigen/Core>
+#include <Eigen/QR>
 
 namespace bimanual {
 
@@ -48,9 +52,14 @@ struct ObjectTask {
   Eigen::VectorXd a_o;        ///< (k) commanded object acceleration
   Eigen::MatrixXd K;          ///< (2k, nv) [J_g; J_ob]
   Eigen::VectorXd rhs;        ///< (2k)
-  Eigen::MatrixXd KKt;        ///< (2k, 2k)
-  Eigen::LLT<Eigen::MatrixXd> KKt_llt;
-  Eigen::VectorXd y;          ///< (2k) scratch
+  Eigen::HouseholderQR<Eigen::MatrixXd> qr;  ///< K^T = Q [R; 0] (nv x 2k)
+  Eigen::MatrixXd Q;          ///< (nv, nv) orthogonal factor of K^T
+  Eigen::VectorXd householder_workspace;  ///< (nv)
+  /// Smallest and largest |diag(R)| of the QR of K^T, and the numerical rank of K (2k on
+  /// success), by qrDiagonalRank.
+  double min_abs_diag_R = 0, max_abs_diag_R = 0;
+  int rank = 0;
+  Eigen::VectorXd y;          ///< (2k) scratch: R^-T rhs
   Eigen::VectorXd dv;         ///< (k) scratch: velocity error
   Eigen::VectorXd a_posture;  ///< (nv) null-space posture acceleration
   Eigen::VectorXd a_des;      ///< (nv) the result of eq. (21)
@@ -67,5 +76,12 @@ void computeObjectTask(const SystemModel& system, const GraspMap& g, const Grasp
                        const Eigen::Ref<const Eigen::VectorXd>& q,
                        const Eigen::Ref<const Eigen::VectorXd>& v, double rank_tolerance,
                        ObjectTask& task);
+/// The same without exceptions: returns false (a_des NaN) when [J_g; J_ob] has rank below 2k
+/// (task.rank, task.min_abs_diag_R). Allocates nothing.
+bool tryComputeObjectTask(const SystemModel& system, const GraspMap& g, const GraspJacobian& gj,
+                          const ObjectReference& ref, const ObjectTaskGains& gains,
+                          const Eigen::Ref<const Eigen::VectorXd>& q,
+                          const Eigen::Ref<const Eigen::VectorXd>& v, double rank_tolerance,
+                          ObjectTask& task);
 
 }  // namespace bimanual

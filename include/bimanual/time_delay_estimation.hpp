@@ -59,11 +59,23 @@ class ModelFreeController {
   ModelFreeController(const SystemModel& rough_system, const ModelFreeSettings& settings = {});
 
   /// One control step, eq. (20). `a_measured` is the joint acceleration measured over the
-  /// previous control period (ignored at the first step). Returns tau. Allocates nothing.
+  /// previous control period (ignored at the first step). Returns tau. Allocates nothing on
+  /// success. Throws the exception of the failing check (tryStep, throwIfFailed).
   const Eigen::VectorXd& step(const Eigen::Ref<const Eigen::VectorXd>& q,
                               const Eigen::Ref<const Eigen::VectorXd>& v,
                               const ObjectReference& reference,
                               const Eigen::Ref<const Eigen::VectorXd>& a_measured);
+  /// The same without exceptions, with the checks of Controller::tryStep (a_measured first,
+  /// then q, v, reference; ranks of J_g, [J_g; J_ob] and J = [J_a; J_b]; closure of a_des;
+  /// finite tau and lambda). Returns lastReport().status and allocates nothing, also on
+  /// failure. On failure tau and lambdaPredicted() are NaN, and the step's estimate is not kept
+  /// (no torque of it was applied): the next step records no H from its a_measured. An input
+  /// failure leaves the ring of estimates untouched.
+  Status tryStep(const Eigen::Ref<const Eigen::VectorXd>& q,
+                 const Eigen::Ref<const Eigen::VectorXd>& v, const ObjectReference& reference,
+                 const Eigen::Ref<const Eigen::VectorXd>& a_measured);
+  /// What the last step found; status Ok after success.
+  const StepReport& lastReport() const { return report_; }
   /// Forgets the delayed estimates (H = 0 again).
   void reset();
 
@@ -81,7 +93,9 @@ class ModelFreeController {
   InitialEstimate initialEstimate() const { return initial_estimate_; }
 
  private:
+  Status fail();     ///< NaN-poisons tau and lambda_hat, drops the step's estimate
   Controller base_;  ///< terms, projector and eq. (21) with the rough object
+  StepReport report_;
   int delay_;
   InitialEstimate initial_estimate_;
   InverseDynamics id_;

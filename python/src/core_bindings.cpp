@@ -11,6 +11,8 @@
 
 #include <bimanual/bimanual.hpp>
 
+#include "array_arguments.hpp"
+
 #include <Eigen/SVD>
 
 #include <algorithm>
@@ -20,6 +22,12 @@
 namespace nb = nanobind;
 using namespace nb::literals;
 using namespace bimanual;
+using bimanual::python::ArrayLike;
+using bimanual::python::matrixArg;
+using bimanual::python::optionalVectorArg;
+using bimanual::python::scalarArg;
+using bimanual::python::VectorArg;
+using bimanual::python::vectorArg;
 
 using Vec = Eigen::VectorXd;
 using Mat = Eigen::MatrixXd;
@@ -43,75 +51,59 @@ PyObject* newException(nb::module_& m, const char* name, PyObject* bases, const 
   return type;
 }
 
-/// A gain given as a number (times identity) or a k x k matrix.
-Mat gainMatrix(nb::handle value, int k, const char* name) {
-  if (nb::isinstance<nb::float_>(value) || nb::isinstance<nb::int_>(value))
-    return nb::cast<double>(value) * Mat::Identity(k, k);
-  try {
-    return nb::cast<Mat>(value);
-  } catch (const nb::cast_error&) {
+/// A gain given as a number (Python or numpy scalar: times identity) or a k x k matrix.
+Mat gainMatrix(ArrayLike value, int k, const char* name) {
+  double number = 0.0;
+  if (scalarArg(value, number)) return number * Mat::Identity(k, k);
+  if (value.object.is_none() || nb::isinstance<nb::str>(value.object))
     throw InvalidArgument(std::string(name) + ": expected a number or a " + std::to_string(k) +
-                          "x" + std::to_string(k) + " matrix");
+                          "x" + std::to_string(k) + " matrix, got " +
+                          nb::repr(value.object).c_str());
+  try {
+    return matrixArg(value, name, k, k);
+  } catch (const InvalidArgument& e) {
+    const std::string what = e.what();
+    const auto got = what.find(", got ");
+    throw InvalidArgument(std::string(name) + ": expected a number or a " + std::to_string(k) +
+                          "x" + std::to_string(k) + " matrix" +
+                          (got == std::string::npos ? ": " + what : what.substr(got)));
   }
 }
 
-ObjectReference planarReference(const CRef& z, const CRef& v, const CRef& vdot) {
+ObjectReference planarReference(ArrayLike z_in, ArrayLike v_in, ArrayLike vdot_in) {
+  const VectorArg z = vectorArg(z_in, "pose_des", 3,
+                                          "a planar z = (x, y, theta) of shape (3,)"), v = vectorArg(v_in, "v_des", 3),
+                  vdot = vectorArg(vdot_in, "vdot_des", 3);
   detail::checkVector(z, 3, "pose_des", "planar z = (x, y, theta)");
   detail::checkVector(v, 3, "v_des", "planar task dimension k = 3");
   detail::checkVector(vdot, 3, "vdot_des", "planar task dimension k = 3");
   return ObjectReference::planar(z, v, vdot);
 }
 
-ObjectReference spatialReference(const CMRef& pose, const CRef& v, const CRef& vdot) {
+ObjectReference spatialReference(ArrayLike pose_in, ArrayLike v_in, ArrayLike vdot_in) {
+  const Mat pose = matrixArg(pose_in, "pose_des", 4, 4, "a 4x4 homogeneous pose of shape (4, 4)");
+  const VectorArg v = vectorArg(v_in, "v_des", 6), vdot = vectorArg(vdot_in, "vdot_des", 6);
   detail::checkRigidTransform(pose, "pose_des");
   detail::checkVector(v, 6, "v_des", "spatial task dimension k = 6");
   detail::checkVector(vdot, 6, "vdot_des", "spatial task dimension k = 6");
   return ObjectReference::spatial(pose, v, vdot);
 }
 
-/// Any array-like `x` (numpy array of any dtype and layout, nested lists...) as a float64 matrix
-/// (a vector is one column). Throws InvalidArgument naming `name` and saying `expected` when it
-/// cannot be converted or does not have `ndim` dimensions. Sizes and values are the caller's check.
-Mat floatArray(nb::handle x, const char* name, long ndim, const char* expected) {
-  nb::object array;
-  try {
-    array = nb::module_::import_("numpy").attr("asarray")(x, "dtype"_a = "float64");
-  } catch (const nb::python_error&) {
-    throw InvalidArgument(std::string(name) + ": expected " + expected + ", got " +
-                          nb::repr(x).c_str());
-  }
-  if (nb::cast<long>(array.attr("ndim")) != ndim)
-    throw InvalidArgument(std::string(name) + ": expected " + expected + ", got shape " +
-                          nb::repr(array.attr("shape")).c_str());
-  // Copy element by element (the array may be of any memory layout).
-  const auto n0 = nb::cast<long>(array.attr("shape")[0]);
-  const auto n1 = ndim == 1 ? 1L : nb::cast<long>(array.attr("shape")[1]);
-  nb::object flat = array.attr("ravel")("F");
-  Mat values(n0, n1);
-  for (long i = 0; i < n0 * n1; ++i) values.data()[i] = nb::cast<double>(flat[nb::int_(i)]);
-  return values;
-}
-
-/// pose_des as a float64 numpy array: a planar z (3,) or a spatial 4x4 pose.
-ObjectReference anyReference(const SystemModel& s, nb::handle pose, const CRef& v,
-                             const CRef& vdot) {
-  if (s.taskSpace() == TaskSpace::Planar)
-    return planarReference(
-        floatArray(pose, "pose_des", 1, "a planar z = (x, y, theta) of shape (3,)").col(0), v,
-        vdot);
-  return spatialReference(
-      floatArray(pose, "pose_des", 2, "a 4x4 homogeneous pose of shape (4, 4)"), v, vdot);
+/// pose_des: a planar z (3,) or a spatial 4x4 pose.
+ObjectReference anyReference(const SystemModel& s, ArrayLike pose, ArrayLike v, ArrayLike vdot) {
+  if (s.taskSpace() == TaskSpace::Planar) return planarReference(pose, v, vdot);
+  return spatialReference(pose, v, vdot);
 }
 
 /// A lever arm p_oi = p_o - p_i of the grasp matrix: a finite 3-vector.
-Eigen::Vector3d leverArm(nb::handle p, const char* name) {
-  const Mat x = floatArray(p, name, 1, "a 3-vector p_o - p_i [m] of shape (3,)");
-  detail::checkVector(x.col(0), 3, name, "3-D lever arm p_o - p_i");
-  return x.col(0);
+Eigen::Vector3d leverArm(ArrayLike p, const char* name) {
+  const VectorArg x = vectorArg(p, name, 3, "a 3-vector p_o - p_i [m] of shape (3,)");
+  detail::checkVector(x, 3, name, "3-D lever arm p_o - p_i");
+  return x;
 }
 
 /// G_o = [G_oa; G_ob], eq. (3), from two lever arms.
-Mat graspMatrixOf(TaskSpace space, nb::handle p_oa, nb::handle p_ob) {
+Mat graspMatrixOf(TaskSpace space, ArrayLike p_oa, ArrayLike p_ob) {
   const int k = taskDimension(space);
   Mat G_o(2 * k, k);
   graspMatrix(space, leverArm(p_oa, "p_oa"), leverArm(p_ob, "p_ob"), G_o);
@@ -119,19 +111,19 @@ Mat graspMatrixOf(TaskSpace space, nb::handle p_oa, nb::handle p_ob) {
 }
 
 /// Eq. (16) for a given grasp matrix and stacked force, with the checks a real-time step skips.
-std::pair<Vec, Vec> forceSplit(nb::handle G_o_in, nb::handle lambda_in, double rank_tolerance) {
+std::pair<Vec, Vec> forceSplit(ArrayLike G_o_in, ArrayLike lambda_in, double rank_tolerance) {
   if (!(std::isfinite(rank_tolerance) && rank_tolerance > 0 && rank_tolerance < 1))
     throw InvalidArgument("rank_tolerance: expected a number in (0, 1), got " +
                           detail::fmt(rank_tolerance));
-  const Mat G_o = floatArray(G_o_in, "G_o", 2, "a grasp matrix [G_oa; G_ob] of shape (2k, k)");
+  const Mat G_o = matrixArg(G_o_in, "G_o", -1, -1, "a grasp matrix [G_oa; G_ob] of shape (2k, k)");
   const Eigen::Index k = G_o.cols();
   if (k == 0 || G_o.rows() != 2 * k)
     throw InvalidArgument("G_o: expected a grasp matrix [G_oa; G_ob] of shape (2k, k), k >= 1, "
                           "got shape (" + std::to_string(G_o.rows()) + ", " +
                           std::to_string(k) + ")");
   detail::checkMatrix(G_o, 2 * k, k, "G_o");
-  const Mat lambda = floatArray(lambda_in, "lambda_c", 1, "a vector of shape (2k,)");
-  detail::checkVector(lambda.col(0), 2 * k, "lambda_c", "2k = rows of G_o");
+  const VectorArg lambda = vectorArg(lambda_in, "lambda_c", 2 * k, "a vector of shape (2k,)");
+  detail::checkVector(lambda, 2 * k, "lambda_c", "2k = rows of G_o");
   // (G_o^T)^# = G_o (G_o^T G_o)^-1 needs G_o of full column rank k.
   const Eigen::JacobiSVD<Mat> svd(G_o);
   const auto& sigma = svd.singularValues();  // descending
@@ -144,11 +136,26 @@ std::pair<Vec, Vec> forceSplit(nb::handle G_o_in, nb::handle lambda_in, double r
                           " <= rank_tolerance * max(1, largest) = " + detail::fmt(bound));
   }
   ForceDecomposition split(static_cast<int>(k));
-  computeForceDecomposition(G_o, lambda.col(0), split);
+  computeForceDecomposition(G_o, lambda, split);
   if (!split.lambda_m.allFinite() || !split.lambda_s.allFinite())
     throw SingularConfiguration("force_split: eq. (16) gave non-finite values; smallest singular "
                                 "value of G_o = " + detail::fmt(sigma[k - 1]));
   return {split.lambda_m, split.lambda_s};
+}
+
+/// A 3-vector argument (checked before it becomes a fixed-size Eigen vector).
+Eigen::Vector3d vector3Arg(ArrayLike x, const char* name, const char* what) {
+  const VectorArg v = vectorArg(x, name, 3);
+  detail::checkVector(v, 3, name, what);
+  return v;
+}
+
+/// A 3x3 or 4x4 matrix argument (checked before it becomes a fixed-size Eigen matrix).
+template <int N>
+Eigen::Matrix<double, N, N> fixedMatrixArg(ArrayLike x, const char* name) {
+  const Mat X = matrixArg(x, name, N, N);
+  detail::checkMatrix(X, N, N, name);
+  return X;
 }
 
 const char* kInitialEstimateChoices = "'zero', 'static_hold'";
@@ -304,14 +311,37 @@ NB_MODULE(_core, m) {
                           "the placements (4x4) of grasp frames a and b in the object frame.")
       .def(nb::init<>())
       .def_rw("mass", &ObjectModel::mass, "m_o [kg]")
-      .def_rw("inertia", &ObjectModel::inertia, "(3, 3) about the CoM, object frame [kg m^2]")
-      .def_rw("grasp_a", &ObjectModel::grasp_a, "(4, 4) placement of grasp frame a in the object frame")
-      .def_rw("grasp_b", &ObjectModel::grasp_b, "(4, 4) placement of grasp frame b in the object frame")
-      .def_static("from_poses", &ObjectModel::fromPoses, "mass"_a, "inertia"_a, "object_pose"_a,
-                  "hand_a_pose"_a, "hand_b_pose"_a,
+      .def_prop_rw(
+          "inertia", [](const ObjectModel& o) { return o.inertia; },
+          [](ObjectModel& o, ArrayLike x) { o.inertia = fixedMatrixArg<3>(x, "inertia"); },
+          "(3, 3) about the CoM, object frame [kg m^2]")
+      .def_prop_rw(
+          "grasp_a", [](const ObjectModel& o) { return o.grasp_a; },
+          [](ObjectModel& o, ArrayLike x) { o.grasp_a = fixedMatrixArg<4>(x, "grasp_a"); },
+          "(4, 4) placement of grasp frame a in the object frame")
+      .def_prop_rw(
+          "grasp_b", [](const ObjectModel& o) { return o.grasp_b; },
+          [](ObjectModel& o, ArrayLike x) { o.grasp_b = fixedMatrixArg<4>(x, "grasp_b"); },
+          "(4, 4) placement of grasp frame b in the object frame")
+      .def_static(
+          "from_poses",
+          [](double mass, ArrayLike inertia, ArrayLike object_pose, ArrayLike hand_a_pose,
+             ArrayLike hand_b_pose) {
+            return ObjectModel::fromPoses(mass, fixedMatrixArg<3>(inertia, "inertia"),
+                                          fixedMatrixArg<4>(object_pose, "object_pose"),
+                                          fixedMatrixArg<4>(hand_a_pose, "hand_a_pose"),
+                                          fixedMatrixArg<4>(hand_b_pose, "hand_b_pose"));
+          },
+          "mass"_a, "inertia"_a, "object_pose"_a, "hand_a_pose"_a, "hand_b_pose"_a,
                   "Object whose CoM frame is at object_pose (4x4, world) while the hands are at "
                   "hand_a_pose, hand_b_pose: grasp_i = object_pose^-1 hand_i_pose.")
-      .def_static("planar", &ObjectModel::planar, "mass"_a, "izz"_a, "grasp_a"_a, "grasp_b"_a,
+      .def_static(
+          "planar",
+          [](double mass, double izz, ArrayLike grasp_a, ArrayLike grasp_b) {
+            return ObjectModel::planar(mass, izz, vector3Arg(grasp_a, "grasp_a", "(x, y, theta)"),
+                                       vector3Arg(grasp_b, "grasp_b", "(x, y, theta)"));
+          },
+          "mass"_a, "izz"_a, "grasp_a"_a, "grasp_b"_a,
                   "Planar object; grasp_i = (x, y, theta) of grasp frame i in the object frame.")
       .def("validate", &ObjectModel::validate, "Raise InvalidArgumentError naming a bad field.")
       .def("__repr__", [](const ObjectModel& o) {
@@ -322,14 +352,28 @@ NB_MODULE(_core, m) {
   nb::class_<SystemModel>(m, "SystemModel",
                           "Two arms in one Pinocchio model, the two grasp frames, the object, the "
                           "task space, joint damping and the actuation matrix S (constant).")
-      .def_static("from_urdf_file", &SystemModel::fromUrdfFile, "path"_a, "frame_a"_a,
-                  "frame_b"_a, "task_space"_a, "object"_a,
-                  "locked_joints"_a = std::vector<std::string>(), "q_locked"_a = Vec(),
+      .def_static(
+          "from_urdf_file",
+          [](const std::string& path, const std::string& frame_a, const std::string& frame_b,
+             TaskSpace space, const ObjectModel& object, const std::vector<std::string>& locked,
+             std::optional<ArrayLike> q_locked) {
+            return SystemModel::fromUrdfFile(path, frame_a, frame_b, space, object, locked,
+                                             optionalVectorArg(q_locked, "q_locked"));
+          },
+          "path"_a, "frame_a"_a, "frame_b"_a, "task_space"_a, "object"_a,
+          "locked_joints"_a = std::vector<std::string>(), "q_locked"_a = nb::none(),
                   "Load the robot from a URDF file; locked_joints are fixed at q_locked "
                   "(neutral if empty).")
-      .def_static("from_urdf_string", &SystemModel::fromUrdfString, "xml"_a, "frame_a"_a,
-                  "frame_b"_a, "task_space"_a, "object"_a,
-                  "locked_joints"_a = std::vector<std::string>(), "q_locked"_a = Vec(),
+      .def_static(
+          "from_urdf_string",
+          [](const std::string& xml, const std::string& frame_a, const std::string& frame_b,
+             TaskSpace space, const ObjectModel& object, const std::vector<std::string>& locked,
+             std::optional<ArrayLike> q_locked) {
+            return SystemModel::fromUrdfString(xml, frame_a, frame_b, space, object, locked,
+                                               optionalVectorArg(q_locked, "q_locked"));
+          },
+          "xml"_a, "frame_a"_a, "frame_b"_a, "task_space"_a, "object"_a,
+          "locked_joints"_a = std::vector<std::string>(), "q_locked"_a = nb::none(),
                   "As from_urdf_file, from the URDF's XML text.")
       .def_static("from_serialized_robot", &SystemModel::fromSerializedRobot, "archive"_a,
                   "frame_a"_a, "frame_b"_a, "task_space"_a, "object"_a,
@@ -346,17 +390,27 @@ NB_MODULE(_core, m) {
       .def_prop_ro("frame_names", &SystemModel::frameNames)
       .def_prop_ro("joint_names", &SystemModel::jointNames)
       .def_prop_rw("object", &SystemModel::object, &SystemModel::setObject, "the ObjectModel (a copy)")
-      .def_prop_rw("damping", &SystemModel::damping, &SystemModel::setDamping,
+      .def_prop_rw("damping", &SystemModel::damping,
+                   [](SystemModel& s, ArrayLike d) { s.setDamping(vectorArg(d, "damping", s.nv())); },
                    "(nv) viscous joint damping, h includes diag(d) v [N m s/rad]")
-      .def_prop_rw("actuation", &SystemModel::actuation, &SystemModel::setActuation,
+      .def_prop_rw("actuation", &SystemModel::actuation,
+                   [](SystemModel& s, ArrayLike S) { s.setActuation(matrixArg(S, "S", -1, s.nv())); },
                    "(nu, nv) actuation matrix S of eq. (1)")
-      .def_prop_rw("gravity", &SystemModel::gravity, &SystemModel::setGravity,
+      .def_prop_rw("gravity", &SystemModel::gravity,
+                   [](SystemModel& s, ArrayLike g) {
+                     s.setGravity(vector3Arg(g, "gravity", "3-D linear acceleration"));
+                   },
                    "(3) gravity on arms and object [m/s^2]")
       .def_prop_rw("reference_configuration", &SystemModel::referenceConfiguration,
-                   &SystemModel::setReferenceConfiguration,
+                   [](SystemModel& s, ArrayLike q) {
+                     s.setReferenceConfiguration(vectorArg(q, "q_reference", s.nq()));
+                   },
                    "(nq) a configuration at which the chain closes (e.g. the paper's q0)")
       .def("neutral_configuration", &SystemModel::neutralConfiguration)
-      .def("hand_poses", &SystemModel::handPoses, "q"_a,
+      .def(
+          "hand_poses",
+          [](const SystemModel& s, ArrayLike q) { return s.handPoses(vectorArg(q, "q", s.nq())); },
+          "q"_a,
            "World placements (4x4, 4x4) of grasp frames a and b at q.");
 
   nb::class_<PlanarPaperParameters>(m, "PlanarPaperParameters",
@@ -372,10 +426,20 @@ NB_MODULE(_core, m) {
       .def_rw("link_width", &PlanarPaperParameters::link_width)
       .def_rw("base_x_a", &PlanarPaperParameters::base_x_a)
       .def_rw("base_x_b", &PlanarPaperParameters::base_x_b)
-      .def_rw("q0", &PlanarPaperParameters::q0)
+      .def_prop_rw(
+          "q0", [](const PlanarPaperParameters& p) { return p.q0; },
+          [](PlanarPaperParameters& p, ArrayLike x) {
+            const VectorArg q0 = vectorArg(x, "q0", 6);
+            detail::checkVector(q0, 6, "q0", "the six joints of the planar system");
+            p.q0 = q0;
+          })
       .def_rw("object_mass", &PlanarPaperParameters::object_mass)
       .def_rw("object_izz", &PlanarPaperParameters::object_izz)
-      .def_rw("object_z0", &PlanarPaperParameters::object_z0)
+      .def_prop_rw(
+          "object_z0", [](const PlanarPaperParameters& p) { return p.object_z0; },
+          [](PlanarPaperParameters& p, ArrayLike x) {
+            p.object_z0 = vector3Arg(x, "object_z0", "planar z = (x, y, theta)");
+          })
       .def_rw("gravity", &PlanarPaperParameters::gravity)
       .def_rw("damping", &PlanarPaperParameters::damping);
   m.def("paper_planar_system_from", &paperPlanarSystem, "parameters"_a,
@@ -387,10 +451,32 @@ NB_MODULE(_core, m) {
                               "acceleration (k-vectors, world, linear first).")
       .def_static("planar", &planarReference, "z_des"_a, "v_des"_a, "vdot_des"_a)
       .def_static("spatial", &spatialReference, "pose_des"_a, "v_des"_a, "vdot_des"_a)
-      .def_rw("position", &ObjectReference::position)
-      .def_rw("rotation", &ObjectReference::rotation)
-      .def_rw("velocity", &ObjectReference::velocity)
-      .def_rw("acceleration", &ObjectReference::acceleration);
+      .def_prop_rw(
+          "position", [](const ObjectReference& r) { return r.position; },
+          [](ObjectReference& r, ArrayLike x) {
+            r.position = vector3Arg(x, "position", "3-D position [m]");
+          })
+      .def_prop_rw(
+          "rotation", [](const ObjectReference& r) { return r.rotation; },
+          [](ObjectReference& r, ArrayLike x) {
+            const Eigen::Matrix3d R = fixedMatrixArg<3>(x, "rotation");
+            detail::checkRotation(R, "rotation");
+            r.rotation = R;
+          })
+      .def_prop_rw(
+          "velocity", [](const ObjectReference& r) { return r.velocity; },
+          [](ObjectReference& r, ArrayLike x) {
+            const VectorArg v = vectorArg(x, "velocity", r.velocity.size());
+            detail::checkVector(v, r.velocity.size(), "velocity", "task dimension k");
+            r.velocity = v;
+          })
+      .def_prop_rw(
+          "acceleration", [](const ObjectReference& r) { return r.acceleration; },
+          [](ObjectReference& r, ArrayLike x) {
+            const VectorArg a = vectorArg(x, "acceleration", r.acceleration.size());
+            detail::checkVector(a, r.acceleration.size(), "acceleration", "task dimension k");
+            r.acceleration = a;
+          });
 
   // --- controller --------------------------------------------------------------------------------
   nb::class_<Controller>(m, "Controller",
@@ -398,20 +484,21 @@ NB_MODULE(_core, m) {
                          "eq. (21) -> eq. (10) -> eqs. (12), (2), (16).")
       .def(
           "__init__",
-          [](Controller* self, const SystemModel& system, CostKind cost, std::optional<Mat> W_tau,
-             std::optional<Vec> b_tau, std::optional<Mat> W_lambda, nb::handle kp, nb::handle kd,
-             double posture_kp, double posture_kd, std::optional<Vec> q_posture,
-             double rank_tolerance) {
+          [](Controller* self, const SystemModel& system, CostKind cost,
+             std::optional<ArrayLike> W_tau, std::optional<ArrayLike> b_tau,
+             std::optional<ArrayLike> W_lambda, ArrayLike kp, ArrayLike kd, double posture_kp,
+             double posture_kd, std::optional<ArrayLike> q_posture, double rank_tolerance) {
             ControllerSettings s;
             s.cost = cost;
-            if (W_tau) s.W_tau = *W_tau;
-            if (b_tau) s.b_tau = *b_tau;
-            if (W_lambda) s.W_lambda = *W_lambda;
+            if (W_tau) s.W_tau = matrixArg(*W_tau, "W_tau", system.nu(), system.nu());
+            if (b_tau) s.b_tau = vectorArg(*b_tau, "b_tau", system.nu());
+            if (W_lambda)
+              s.W_lambda = matrixArg(*W_lambda, "W_lambda", 2 * system.k(), 2 * system.k());
             s.gains.Kp = gainMatrix(kp, system.k(), "kp");
             s.gains.Kd = gainMatrix(kd, system.k(), "kd");
             s.gains.posture_kp = posture_kp;
             s.gains.posture_kd = posture_kd;
-            if (q_posture) s.gains.q_posture = *q_posture;
+            if (q_posture) s.gains.q_posture = vectorArg(*q_posture, "q_posture", system.nq());
             s.rank_tolerance = rank_tolerance;
             new (self) Controller(system, s);
           },
@@ -424,15 +511,26 @@ NB_MODULE(_core, m) {
           "of eq. (21), numbers or (k, k) matrices. posture_kp, posture_kd, q_posture: joint "
           "posture in the null space of the object task (nv > 2k).")
       .def_prop_ro("system", &Controller::system, nb::rv_policy::copy)
-      .def("compute_terms", &Controller::computeTerms, "q"_a, "v"_a,
+      .def(
+          "compute_terms",
+          [](Controller& c, ArrayLike q, ArrayLike v) {
+            c.computeTerms(vectorArg(q, "q", c.system().nq()), vectorArg(v, "v", c.system().nv()));
+          },
+          "q"_a, "v"_a,
            "Section II at (q, v) and the projector of eq. (11); read them with terms().")
-      .def("compute_robot_terms", &Controller::computeRobotTerms, "q"_a, "v"_a,
+      .def(
+          "compute_robot_terms",
+          [](Controller& c, ArrayLike q, ArrayLike v) {
+            c.computeRobotTerms(vectorArg(q, "q", c.system().nq()),
+                                vectorArg(v, "v", c.system().nv()));
+          },
+          "q"_a, "v"_a,
            "The Pinocchio part of section II alone at (q, v): M, h, J_a, J_b, J, Jdot_i v of "
            "eq. (1) (in terms() until the next step). The split point of a step: step(q, v, ...) "
            "is compute_robot_terms(q, v) then step_from_robot_terms(...).")
       .def(
           "step_from_robot_terms",
-          [](Controller& c, nb::handle pose, const CRef& v_des, const CRef& vdot_des) {
+          [](Controller& c, ArrayLike pose, ArrayLike v_des, ArrayLike vdot_des) {
             return Vec(c.stepFromRobotTerms(anyReference(c.system(), pose, v_des, vdot_des)));
           },
           "pose_des"_a, "v_des"_a, "vdot_des"_a,
@@ -443,30 +541,36 @@ NB_MODULE(_core, m) {
       .def("terms", [](const Controller& c) { return termsDict(c.workspace()); }, kTermsDoc)
       .def(
           "desired_acceleration",
-          [](Controller& c, nb::handle pose, const CRef& v, const CRef& vdot) {
+          [](Controller& c, ArrayLike pose, ArrayLike v, ArrayLike vdot) {
             return Vec(c.computeDesiredAcceleration(anyReference(c.system(), pose, v, vdot)));
           },
           "pose_des"_a, "v_des"_a, "vdot_des"_a,
           "Eq. (21) at the state of the last compute_terms: a_des (nv). pose_des is z = (x, y, "
           "theta) in planar mode, a 4x4 pose in spatial mode.")
       .def(
-          "torque", [](Controller& c, const CRef& a_des) { return Vec(c.computeTorque(a_des)); },
+          "torque",
+          [](Controller& c, ArrayLike a_des) {
+            return Vec(c.computeTorque(vectorArg(a_des, "a_des", c.system().nv())));
+          },
           "a_des"_a,
           "Eq. (10) under the cost for a given constraint-consistent a_des (nv), then the "
           "contact forces (12), (2) and their split (16). Returns tau (nu).")
       .def(
           "step",
-          [](Controller& c, const CRef& q, const CRef& v, nb::handle pose, const CRef& v_des,
-             const CRef& vdot_des) {
-            return Vec(c.step(q, v, anyReference(c.system(), pose, v_des, vdot_des)));
+          [](Controller& c, ArrayLike q, ArrayLike v, ArrayLike pose, ArrayLike v_des,
+             ArrayLike vdot_des) {
+            const SystemModel& s = c.system();
+            return Vec(c.step(vectorArg(q, "q", s.nq()), vectorArg(v, "v", s.nv()),
+                              anyReference(s, pose, v_des, vdot_des)));
           },
           "q"_a, "v"_a, "pose_des"_a, "v_des"_a, "vdot_des"_a,
           "One control step in one call: terms, eq. (21), eq. (10), eqs. (12), (2), (16). "
           "Returns tau (nu); the forces are then in lambda_c, lambda_a, ...")
       .def(
           "step_reference",
-          [](Controller& c, const CRef& q, const CRef& v, const ObjectReference& r) {
-            return Vec(c.step(q, v, r));
+          [](Controller& c, ArrayLike q, ArrayLike v, const ObjectReference& r) {
+            return Vec(c.step(vectorArg(q, "q", c.system().nq()),
+                              vectorArg(v, "v", c.system().nv()), r));
           },
           "q"_a, "v"_a, "reference"_a, "step() with an ObjectReference.")
       .def_prop_ro("tau", [](const Controller& c) { return Vec(c.tau()); }, "(nu) eq. (10)")
@@ -504,12 +608,13 @@ NB_MODULE(_core, m) {
       .def(
           "__init__",
           [](ModelFreeController* self, const SystemModel& rough_system, int delay_steps,
-             std::optional<Mat> W_tau, nb::handle kp, nb::handle kd, double rank_tolerance,
+             std::optional<ArrayLike> W_tau, ArrayLike kp, ArrayLike kd, double rank_tolerance,
              nb::handle initial_estimate) {
             ModelFreeSettings s;
             s.delay_steps = delay_steps;
             s.initial_estimate = initialEstimateOf(initial_estimate);
-            if (W_tau) s.controller.W_tau = *W_tau;
+            if (W_tau)
+              s.controller.W_tau = matrixArg(*W_tau, "W_tau", rough_system.nu(), rough_system.nu());
             s.controller.gains.Kp = gainMatrix(kp, rough_system.k(), "kp");
             s.controller.gains.Kd = gainMatrix(kd, rough_system.k(), "kd");
             s.controller.rank_tolerance = rank_tolerance;
@@ -524,10 +629,12 @@ NB_MODULE(_core, m) {
           "torque at the current q, (P S^T)^# P J_ob^T [-m_bar g; 0]), or an InitialEstimate.")
       .def(
           "step",
-          [](ModelFreeController& c, const CRef& q, const CRef& v, nb::handle pose,
-             const CRef& v_des, const CRef& vdot_des, const CRef& a_measured) {
-            return Vec(c.step(q, v, anyReference(c.base().system(), pose, v_des, vdot_des),
-                              a_measured));
+          [](ModelFreeController& c, ArrayLike q, ArrayLike v, ArrayLike pose, ArrayLike v_des,
+             ArrayLike vdot_des, ArrayLike a_measured) {
+            const SystemModel& s = c.base().system();
+            return Vec(c.step(vectorArg(q, "q", s.nq()), vectorArg(v, "v", s.nv()),
+                              anyReference(s, pose, v_des, vdot_des),
+                              vectorArg(a_measured, "a_measured", s.nv())));
           },
           "q"_a, "v"_a, "pose_des"_a, "v_des"_a, "vdot_des"_a, "a_measured"_a,
           "Eq. (20). a_measured: joint acceleration measured over the previous control period, "
@@ -549,14 +656,25 @@ NB_MODULE(_core, m) {
                    "'zero' or 'static_hold': H before estimate_ready")
       .def("terms", [](const ModelFreeController& c) { return termsDict(c.base().workspace()); },
            "Section II terms with the rough object (see Controller.terms).");
-  m.def("rough_object_midway", &roughObjectMidway, "system"_a, "q"_a, "mass"_a,
-        "inertia_diagonal"_a, "rotation"_a = Eigen::Matrix3d::Identity(),
+  m.def(
+      "rough_object_midway",
+      [](const SystemModel& system, ArrayLike q, double mass, ArrayLike inertia_diagonal,
+         std::optional<ArrayLike> rotation) {
+        Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
+        if (rotation) R = fixedMatrixArg<3>(*rotation, "rotation");
+        return roughObjectMidway(system, vectorArg(q, "q", system.nq()), mass,
+                                 vector3Arg(inertia_diagonal, "inertia_diagonal",
+                                            "principal moments [kg m^2]"),
+                                 R);
+      },
+      "system"_a, "q"_a, "mass"_a, "inertia_diagonal"_a, "rotation"_a = nb::none(),
         "Rough object for the model-free controller: CoM midway between the grasp points at q.");
 
   // --- reference implementations (tests, inspection) --------------------------------------------
   m.def(
       "projector_pseudo_inverse",
-      [](const CMRef& J_g) {
+      [](ArrayLike J_g_in) {
+        const Mat J_g = matrixArg(J_g_in, "J_g");
         checkNonEmpty(J_g, "J_g");
         detail::checkMatrix(J_g, J_g.rows(), J_g.cols(), "J_g");
         return projectorPseudoInverse(J_g);
@@ -564,7 +682,8 @@ NB_MODULE(_core, m) {
       "J_g"_a, "P_J = I - J_g^+ J_g (footnote of section III-A).");
   m.def(
       "projector_dynamically_consistent",
-      [](const CMRef& J_g, const CMRef& M_hat) {
+      [](ArrayLike J_g_in, ArrayLike M_hat_in) {
+        const Mat J_g = matrixArg(J_g_in, "J_g"), M_hat = matrixArg(M_hat_in, "M_hat");
         checkNonEmpty(J_g, "J_g");
         detail::checkMatrix(J_g, J_g.rows(), J_g.cols(), "J_g");
         checkSquareSpd(M_hat, J_g.cols(), "M_hat");
@@ -574,7 +693,8 @@ NB_MODULE(_core, m) {
       "P_M = I - J_g^T (J_g M_hat^-1 J_g^T)^-1 J_g M_hat^-1 (footnote of section III-A).");
   m.def(
       "weighted_pseudo_inverse",
-      [](const CMRef& A, const CMRef& W) {
+      [](ArrayLike A_in, ArrayLike W_in) {
+        const Mat A = matrixArg(A_in, "A"), W = matrixArg(W_in, "W");
         checkNonEmpty(A, "A");
         detail::checkMatrix(A, A.rows(), A.cols(), "A");
         checkSquareSpd(W, A.cols(), "W");
@@ -583,8 +703,12 @@ NB_MODULE(_core, m) {
       "A"_a, "W"_a, "A^# = W^-1/2 (A W^-1/2)^+ (eq. 10), symmetric square root, any rank.");
   m.def(
       "torque_with_projector",
-      [](const CMRef& P, const CMRef& S, const CMRef& M_hat, const CRef& h_hat, const CRef& a,
-         const CMRef& W, const CRef& tau0) {
+      [](ArrayLike P_in, ArrayLike S_in, ArrayLike M_hat_in, ArrayLike h_hat_in, ArrayLike a_in,
+         ArrayLike W_in, ArrayLike tau0_in) {
+        const Mat P = matrixArg(P_in, "P"), S = matrixArg(S_in, "S"),
+                  M_hat = matrixArg(M_hat_in, "M_hat"), W = matrixArg(W_in, "W");
+        const VectorArg h_hat = vectorArg(h_hat_in, "h_hat"), a = vectorArg(a_in, "a"),
+                        tau0 = vectorArg(tau0_in, "tau0");
         const Eigen::Index nv = S.cols(), nu = S.rows();
         checkNonEmpty(S, "S");
         checkNonEmpty(P, "P");
@@ -616,7 +740,8 @@ NB_MODULE(_core, m) {
 
   m.def(
       "log3",
-      [](const CMRef& R) {
+      [](ArrayLike R_in) {
+        const Mat R = matrixArg(R_in, "R", 3, 3);
         detail::checkRotation(R, "R");
         return log3(R);
       },

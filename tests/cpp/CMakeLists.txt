@@ -55,6 +55,8 @@ bimanual_add_test(test_costs)               # eqs. (13)-(15): optimality of the 
 bimanual_add_test(test_controller)          # the assembled step and its split after Pinocchio
 bimanual_add_test(test_time_delay_estimation)  # eqs. (17)-(20): model-free controller
 bimanual_add_test(test_errors)              # exceptions and their messages
+bimanual_add_test(test_validation)          # physical validity, corrupted archives
+bimanual_add_test(test_status)              # tryStep: status, report, monotone rank test
 
 # Real-time: no heap allocation in a control step. Own executable: it replaces malloc & co.
 bimanual_add_test(test_allocations)

@@ -1,11 +1,15 @@
 // Real-time: after construction and one warm-up step, Controller::step and
-// ModelFreeController::step allocate no heap memory, for both costs, on both systems.
+// ModelFreeController::step allocate no heap memory, for both costs, on both systems; nor does
+// tryStep, also when it fails (bad input, singular configuration).
 //
 // This executable links alloc_counter.cpp, which replaces malloc, free and operator new/delete
 // with a counter that is switched on around the call under test. Shared libraries (Pinocchio)
 // resolve malloc to these definitions too.
 #include "alloc_counter.hpp"
 #include "test_helpers.hpp"
+
+#include <cmath>
+#include <limits>
 
 namespace bimanual::testing {
 namespace {
@@ -202,6 +206,129 @@ TEST(Allocations, ControllerStepWithPostureTaskBaxter) {
     count = counter.stop();
   }
   EXPECT_EQ(count, 0);
+}
+
+// tryStep allocates nothing, on success and on failure: a NaN, an overflowing value, a wrong
+// size, a bad rotation, and the exact singularity of the stretched arm a (K = [J_g; J_ob] of
+// eq. (21) of rank 5 < 2k).
+SystemModel stretchedArmSystem() {
+  PlanarPaperParameters p = PlanarPaperParameters::paper();
+  p.q0 << M_PI / 2, 0.0, 0.0, 2 * M_PI / 3, -M_PI / 3, M_PI / 3;
+  return paperPlanarSystem(p);
+}
+
+void checkTryStep(const Case& c, CostKind cost) {
+  SCOPED_TRACE(c.name + (cost == CostKind::Torque ? ", torque cost" : ", contact-force cost") +
+               ", tryStep");
+  ControllerSettings settings;
+  settings.cost = cost;
+  Controller ctl(c.system, settings);
+  const Scenario sc = makeScenario(c, 1);
+  Eigen::VectorXd q_nan = sc.q, v_big = sc.v, q_short = sc.q.head(sc.q.size() - 1);
+  q_nan[1] = std::numeric_limits<double>::quiet_NaN();
+  v_big[0] = 1e300;
+  ObjectReference bad_ref = sc.reference;
+  bad_ref.rotation *= 3.0;
+  ASSERT_EQ(ctl.tryStep(sc.q, sc.v, sc.reference), Status::Ok);  // warm-up
+  long count = 0;
+  Status st[5];
+  {
+    AllocationCounter counter;
+    st[0] = ctl.tryStep(sc.q, sc.v, sc.reference);
+    st[1] = ctl.tryStep(q_nan, sc.v, sc.reference);
+    st[2] = ctl.tryStep(sc.q, v_big, sc.reference);
+    st[3] = ctl.tryStep(q_short, sc.v, sc.reference);
+    st[4] = ctl.tryStep(sc.q, sc.v, bad_ref);
+    count = counter.stop();
+  }
+  EXPECT_EQ(count, 0) << "heap allocations + frees in Controller::tryStep";
+  EXPECT_EQ(st[0], Status::Ok);
+  for (int i = 1; i < 5; ++i) EXPECT_EQ(st[i], Status::InvalidInput) << i;
+}
+
+TEST(Allocations, TryStepPlanar) {
+  const Case c = planarPaperCase();
+  checkTryStep(c, CostKind::Torque);
+  checkTryStep(c, CostKind::ContactForce);
+}
+
+TEST(Allocations, TryStepBaxter) {
+  BIMANUAL_REQUIRE_BAXTER();
+  const Case c = baxterCases(0).front();
+  checkTryStep(c, CostKind::Torque);
+  checkTryStep(c, CostKind::ContactForce);
+}
+
+TEST(Allocations, TryStepAtASingularityPlanar) {
+  const SystemModel s = stretchedArmSystem();
+  const Eigen::VectorXd q_sing = s.referenceConfiguration(), v = Eigen::VectorXd::Zero(6);
+  Eigen::VectorXd q_ok = q_sing;
+  q_ok[1] += 0.2;  // arm a bent: regular
+  const ObjectReference ref = holdReference(s, q_sing);
+  for (CostKind cost : {CostKind::Torque, CostKind::ContactForce}) {
+    ControllerSettings settings;
+    settings.cost = cost;
+    Controller ctl(s, settings);
+    ASSERT_EQ(ctl.tryStep(q_ok, v, ref), Status::Ok) << describe(ctl.lastReport());
+    long count = 0;
+    Status st_sing, st_ok;
+    {
+      AllocationCounter counter;
+      st_sing = ctl.tryStep(q_sing, v, ref);
+      st_ok = ctl.tryStep(q_ok, v, ref);
+      count = counter.stop();
+    }
+    EXPECT_EQ(count, 0) << "heap allocations + frees in Controller::tryStep at a singularity";
+    EXPECT_EQ(st_sing, Status::Singular);
+    EXPECT_EQ(st_ok, Status::Ok);
+  }
+  ModelFreeController mf(s);
+  ASSERT_EQ(mf.tryStep(q_ok, v, ref, v), Status::Ok) << describe(mf.lastReport());
+  Eigen::VectorXd a_nan = v;
+  a_nan[3] = std::numeric_limits<double>::quiet_NaN();
+  Eigen::VectorXd q_nan = q_ok;
+  q_nan[0] = std::numeric_limits<double>::quiet_NaN();
+  long count = 0;
+  Status st[4];
+  {
+    AllocationCounter counter;
+    st[0] = mf.tryStep(q_ok, v, ref, v);
+    st[1] = mf.tryStep(q_sing, v, ref, v);
+    st[2] = mf.tryStep(q_ok, v, ref, a_nan);
+    st[3] = mf.tryStep(q_nan, v, ref, v);
+    count = counter.stop();
+  }
+  EXPECT_EQ(count, 0) << "heap allocations + frees in ModelFreeController::tryStep";
+  EXPECT_EQ(st[0], Status::Ok);
+  EXPECT_EQ(st[1], Status::Singular);
+  EXPECT_EQ(st[2], Status::InvalidInput);
+  EXPECT_EQ(st[3], Status::InvalidInput);
+}
+
+TEST(Allocations, ModelFreeTryStepBaxter) {
+  BIMANUAL_REQUIRE_BAXTER();
+  const Case c = baxterCases(0).front();
+  SystemModel rough = c.system;
+  rough.setObject(roughObjectMidway(c.system, c.q, 1.0, Eigen::Vector3d::Constant(0.1)));
+  ModelFreeController mf(rough);
+  const Scenario sc = makeScenario({c.name, rough, c.q}, 3);
+  const Eigen::VectorXd a = Eigen::VectorXd::Zero(c.system.nv());
+  Eigen::VectorXd q_nan = sc.q;
+  q_nan[2] = std::numeric_limits<double>::quiet_NaN();
+  ASSERT_EQ(mf.tryStep(sc.q, sc.v, sc.reference, a), Status::Ok);
+  long count = 0;
+  Status st[3];
+  {
+    AllocationCounter counter;
+    st[0] = mf.tryStep(sc.q, sc.v, sc.reference, a);
+    st[1] = mf.tryStep(q_nan, sc.v, sc.reference, a);
+    st[2] = mf.tryStep(sc.q, sc.v, sc.reference, a);
+    count = counter.stop();
+  }
+  EXPECT_EQ(count, 0);
+  EXPECT_EQ(st[0], Status::Ok);
+  EXPECT_EQ(st[1], Status::InvalidInput);
+  EXPECT_EQ(st[2], Status::Ok);
 }
 
 }  // namespace

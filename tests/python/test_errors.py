@@ -72,7 +72,9 @@ def test_planar_step_sizes(paper, ctrl, arg, bad, pattern):
         ("q", np.zeros(13), r"^q: expected a vector of size 14 \(model\.nq\), got size 13$"),
         ("v", np.zeros(15), r"^v: expected a vector of size 14 \(model\.nv\), got size 15$"),
         ("pose_des", np.eye(3), r"^pose_des: expected a 4x4 matrix, got 3x3$"),
-        ("pose_des", np.zeros(16), r"^pose_des: expected a 4x4"),
+        ("pose_des", np.zeros(16),
+         r"^pose_des: expected a 4x4 homogeneous pose of shape \(4, 4\), got dtype float64, "
+         r"shape \(16,\)$"),
         ("v_des", np.zeros(3), r"^v_des: expected a vector of size 6 .*got size 3$"),
         ("vdot_des", np.zeros(7), r"^vdot_des: expected a vector of size 6 .*got size 7$"),
     ],
@@ -405,8 +407,8 @@ def test_planar_pose_des_accepts_a_list(paper, ctrl):
 @pytest.mark.parametrize("pose, shape", [(3.0, r"\(\)"), (np.eye(4), r"\(4, 4\)")],
                          ids=["number", "matrix"])
 def test_planar_pose_des_of_the_wrong_shape(paper, ctrl, pose, shape):
-    with invalid(r"^pose_des: expected a planar z = \(x, y, theta\) of shape \(3,\), got shape "
-                 + shape + "$"):
+    with invalid(r"^pose_des: expected a planar z = \(x, y, theta\) of shape \(3,\), got "
+                 r"(3\.0 \()?dtype float64, shape " + shape + r"\)?$"):
         ctrl.step(paper.reference_configuration, np.zeros(6), pose, ZERO3, ZERO3)
 
 

@@ -71,11 +71,12 @@ def test_grasp_matrix_bad_inputs():
         ((np.zeros(2), np.zeros(3)),
          r"^p_oa: expected a vector of size 3 \(3-D lever arm p_o - p_i\), got size 2$"),
         ((np.zeros(3), np.zeros((3, 1))),
-         r"^p_ob: expected a 3-vector p_o - p_i \[m\] of shape \(3,\), got shape \(3, 1\)$"),
+         r"^p_ob: expected a 3-vector p_o - p_i \[m\] of shape \(3,\), got dtype float64, "
+         r"shape \(3, 1\)$"),
         ((np.array([0.0, np.nan, 0.0]), np.zeros(3)),
          r"^p_oa: expected finite values, got nan at index 1$"),
         ((np.zeros(3), [0.0, np.inf, 1.0]), r"^p_ob: expected finite values, got inf at index 1$"),
-        ((np.zeros(3), "abc"), r"^p_ob: expected a 3-vector .* got 'abc'$"),
+        ((np.zeros(3), "abc"), r"^p_ob: expected a 3-vector .* got 'abc' \(dtype <U3, shape \(\)\)$"),
     ]
     for args, pattern in cases:
         with pytest.raises(bimanual.InvalidArgumentError, match=pattern):
@@ -119,12 +120,12 @@ def test_force_split_bad_inputs():
     cases = [
         ((G[:5], lam), r"^G_o: expected a grasp matrix \[G_oa; G_ob\] of shape \(2k, k\), k >= 1, "
                        r"got shape \(5, 3\)$"),
-        ((G[:, 0], lam), r"^G_o: expected a grasp matrix .* got shape \(6,\)$"),
+        ((G[:, 0], lam), r"^G_o: expected a grasp matrix .* got dtype float64, shape \(6,\)$"),
         ((G_nan, lam), r"^G_o: expected finite values, got nan at index \(4, 2\)$"),
         ((G, lam[:5]), r"^lambda_c: expected a vector of size 6 \(2k = rows of G_o\), got size 5$"),
         ((G, np.array([0, 0, np.inf, 0, 0, 0])),
          r"^lambda_c: expected finite values, got inf at index 2$"),
-        ((G, lam.reshape(6, 1)), r"^lambda_c: expected a vector of shape \(2k,\), got shape"),
+        ((G, lam.reshape(6, 1)), r"^lambda_c: expected a vector of shape \(2k,\), got dtype float64, shape"),
         ((np.zeros((6, 3)), lam), r"^G_o: expected full column rank k = 3 \(a grasp matrix\), got "
                                   r"rank 0: smallest singular value 0 <= "),
         ((np.hstack([G[:, :2], G[:, :1]]), lam), r"^G_o: expected full column rank k = 3 .* got "

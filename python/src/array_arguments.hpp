@@ -1,0 +1,192 @@
+#pragma once
+// Array arguments of the bindings: anything numpy turns into a real float64 array (lists, tuples,
+// float32, integers, any memory or byte order) is accepted and converted once; anything else
+// (strings, complex, objects, None) is rejected with a message naming the argument, the expected
+// shape and the received dtype and shape.
+//
+// A binding takes `ArrayLike` (any Python object, typed numpy.typing.ArrayLike in the stub) and
+// converts it in its body with vectorArg / matrixArg, which know the argument's name: nanobind's
+// own overload error ("incompatible function arguments") names none.
+//
+// Cost: a C-contiguous float64 numpy array (what the library itself returns) is read in place, as
+// nanobind's Eigen caster did: one buffer import, no copy. Anything else goes through
+// numpy.asarray (a few microseconds) once per call.
+
+#include <bimanual/errors.hpp>
+
+#include <nanobind/nanobind.h>
+#include <nanobind/ndarray.h>
+
+#include <Eigen/Core>
+
+#include <optional>
+#include <string>
+
+namespace bimanual::python {
+
+/// An array argument exactly as Python gave it; converted by vectorArg / matrixArg.
+struct ArrayLike {
+  nanobind::handle object;
+};
+
+}  // namespace bimanual::python
+
+namespace nanobind::detail {
+template <>
+struct type_caster<bimanual::python::ArrayLike> {
+  NB_TYPE_CASTER(bimanual::python::ArrayLike, const_name("numpy.typing.ArrayLike"))
+  bool from_python(handle src, uint8_t, cleanup_list*) noexcept {
+    value.object = src;
+    return true;
+  }
+  static handle from_cpp(const bimanual::python::ArrayLike& a, rv_policy, cleanup_list*) noexcept {
+    return a.object.inc_ref();
+  }
+};
+/// None reaches the caster, so that the binding's message names the argument.
+template <>
+struct has_arg_defaults<bimanual::python::ArrayLike> : std::true_type {};
+}  // namespace nanobind::detail
+
+namespace bimanual::python {
+
+using F64Array = nanobind::ndarray<const double, nanobind::c_contig, nanobind::device::cpu>;
+
+namespace detail {
+
+inline std::string shapeText(Eigen::Index n0, Eigen::Index n1, int ndim) {
+  auto dim = [](Eigen::Index n) { return n < 0 ? std::string("n") : std::to_string(n); };
+  if (ndim == 0) return "()";
+  if (ndim == 1) return "(" + dim(n0) + ",)";
+  return "(" + dim(n0) + ", " + dim(n1) + ")";
+}
+
+/// "dtype float64, shape (3, 3)" of a numpy array.
+inline std::string describeArray(nanobind::handle a) {
+  namespace nb = nanobind;
+  const nb::object dtype = a.attr("dtype"), shape = a.attr("shape");
+  return "dtype " + std::string(nb::str(dtype).c_str()) + ", shape " +
+         std::string(nb::str(shape).c_str());
+}
+
+/// What the caller passed, for a message: the array's dtype and shape, preceded by a short repr
+/// when it was not a numpy array.
+inline std::string describeValue(nanobind::handle x, nanobind::handle a) {
+  namespace nb = nanobind;
+  if (x.is_none()) return "None";
+  std::string text;
+  if (!nb::hasattr(x, "__array_interface__")) {
+    text = nb::repr(x).c_str();
+    if (text.size() > 60) text = text.substr(0, 57) + "...";
+    if (!a.is_valid()) return text;
+    return text + " (" + describeArray(a) + ")";
+  }
+  return describeArray(a);
+}
+
+/// The float64 C-contiguous values of `x` with `ndim` dimensions; throws InvalidArgument
+/// "NAME: expected EXPECTED, got RECEIVED" otherwise.
+inline F64Array floatValues(nanobind::handle x, const char* name, int ndim,
+                            const std::string& expected) {
+  namespace nb = nanobind;
+  using namespace nanobind::literals;
+  F64Array array;
+  auto fail = [&](const std::string& received) {
+    return InvalidArgument(std::string(name) + ": expected " + expected + ", got " + received);
+  };
+  // Fast path: a C-contiguous float64 array in native byte order, read in place.
+  if (!x.is_none() && nb::try_cast(x, array, false)) {
+    if (array.ndim() == static_cast<size_t>(ndim)) return array;
+    throw fail(describeArray(x));
+  }
+  static nb::handle numpy = nb::module_::import_("numpy").release();
+  nb::object a;
+  try {
+    a = numpy.attr("asarray")(x);
+  } catch (const nb::python_error&) {
+    throw fail(describeValue(x, nb::handle()) + ", which numpy cannot convert to an array");
+  }
+  const std::string kind = nb::cast<std::string>(a.attr("dtype").attr("kind"));
+  if (x.is_none() || kind.size() != 1 || std::string("biuf").find(kind[0]) == std::string::npos ||
+      nb::cast<int>(a.attr("ndim")) != ndim)
+    throw fail(describeValue(x, a));
+  nb::object c = numpy.attr("ascontiguousarray")(a, "dtype"_a = "float64");
+  if (!nb::try_cast(c, array, false))  // cannot happen: c is a native float64 C array
+    throw fail(describeValue(x, a));
+  return array;
+}
+
+/// "real numbers of shape (3,)" unless the caller says what it expects.
+inline std::string expectedText(const char* what, Eigen::Index n0, Eigen::Index n1, int ndim) {
+  if (what) return what;
+  return "real numbers of shape " + shapeText(n0, n1, ndim);
+}
+
+}  // namespace detail
+
+/// A float64 vector read from an array argument; keeps the array it reads alive. Binds to
+/// `Eigen::Ref<const Eigen::VectorXd>` without a copy.
+class VectorArg : public Eigen::Map<const Eigen::VectorXd> {
+ public:
+  explicit VectorArg(F64Array a)
+      : Eigen::Map<const Eigen::VectorXd>(a.data(), static_cast<Eigen::Index>(a.shape(0))),
+        array_(std::move(a)) {}
+
+ private:
+  F64Array array_;
+};
+
+/// `x` as a float64 vector. `size` (-1: any) or `what` (e.g. "a 3-vector of shape (3,)") only
+/// serve the message of a wrong dtype or number of dimensions: the size is the core's check.
+inline VectorArg vectorArg(ArrayLike x, const char* name, Eigen::Index size = -1,
+                           const char* what = nullptr) {
+  return VectorArg(
+      detail::floatValues(x.object, name, 1, detail::expectedText(what, size, 0, 1)));
+}
+
+/// `x` as a float64 matrix (a copy; the bindings' matrices are small).
+inline Eigen::MatrixXd matrixArg(ArrayLike x, const char* name, Eigen::Index rows = -1,
+                                 Eigen::Index cols = -1, const char* what = nullptr) {
+  const F64Array a =
+      detail::floatValues(x.object, name, 2, detail::expectedText(what, rows, cols, 2));
+  using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+  return Eigen::Map<const RowMajor>(a.data(), static_cast<Eigen::Index>(a.shape(0)),
+                                    static_cast<Eigen::Index>(a.shape(1)));
+}
+
+/// An optional vector argument (None: empty).
+inline Eigen::VectorXd optionalVectorArg(const std::optional<ArrayLike>& x, const char* name,
+                                         Eigen::Index size = -1) {
+  if (!x) return Eigen::VectorXd();
+  return vectorArg(*x, name, size);
+}
+
+/// A number argument given as a Python or numpy scalar (or a 0-d array): a real finite-or-not
+/// double; None, strings and complex numbers are rejected naming `name`.
+inline bool scalarArg(ArrayLike x, double& out) {
+  namespace nb = nanobind;
+  PyObject* o = x.object.ptr();
+  if (PyFloat_CheckExact(o)) {
+    out = PyFloat_AS_DOUBLE(o);
+    return true;
+  }
+  if (PyLong_CheckExact(o)) {
+    out = PyLong_AsDouble(o);
+    if (out == -1.0 && PyErr_Occurred()) {
+      PyErr_Clear();
+      return false;
+    }
+    return true;
+  }
+  if (x.object.is_none() || !nb::hasattr(x.object, "dtype")) return false;
+  static nb::handle numpy = nb::module_::import_("numpy").release();
+  nb::object a = numpy.attr("asarray")(x.object);
+  const std::string kind = nb::cast<std::string>(a.attr("dtype").attr("kind"));
+  if (nb::cast<int>(a.attr("ndim")) != 0 || kind.size() != 1 ||
+      std::string("biuf").find(kind[0]) == std::string::npos)
+    return false;
+  out = nb::cast<double>(a.attr("item")());
+  return true;
+}
+
+}  // namespace bimanual::python
