@@ -19,6 +19,27 @@ from bimanual._core import (
 PAPER_VARIANTS = ("paper", "authors")
 
 
+#: Parameters of the planar system that are lengths or masses: finite and > 0 (a link of zero
+#: width has no inertia about z, a massless or zero-length link no dynamics to speak of).
+_POSITIVE_PARAMETERS = ("link_mass", "link_inertia_mass", "link_length", "link_width",
+                        "object_mass", "object_izz")
+
+
+def _check_parameter(name: str, value) -> None:
+    """A PlanarPaperParameters override: real finite numbers (lengths and masses > 0)."""
+    try:
+        x = np.asarray(value)
+    except Exception:  # noqa: BLE001 - numpy refuses ragged or odd objects
+        x = np.asarray([], dtype=object)
+    if x.dtype.kind not in "biuf" or x.size == 0:
+        raise InvalidArgumentError(f"{name}: expected real numbers, got {value!r}")
+    x = x.astype(float)
+    if not np.all(np.isfinite(x)):
+        raise InvalidArgumentError(f"{name}: expected finite values, got {value!r}")
+    if name in _POSITIVE_PARAMETERS and not np.all(x > 0):
+        raise InvalidArgumentError(f"{name}: expected positive values, got {value!r}")
+
+
 def paper_planar_system(variant: str = "paper", **overrides) -> SystemModel:
     """The planar system of [Shahbazi] section IV, with q0 as its reference configuration.
 
@@ -38,6 +59,7 @@ def paper_planar_system(variant: str = "paper", **overrides) -> SystemModel:
         if not hasattr(params, name) or name.startswith("_"):
             fields = sorted(n for n in dir(params) if not n.startswith("_") and n not in ("paper", "authors"))
             raise InvalidArgumentError(f"{name}: unknown parameter; expected one of {fields}")
+        _check_parameter(name, value)
         setattr(params, name, value)
     return paper_planar_system_from(params)
 

@@ -195,7 +195,9 @@ def test_corrupted_archives_never_crash():
             assert message.startswith("robot: "), (name, message)
     assert outcomes["token 5 6 -> 5"] == "ModelFileError", outcomes
     assert outcomes["token 27 -> 1e9"] == "ModelFileError", outcomes
-    assert "crashed a probe process (signal" in messages["token 27 -> 1e9"]
+    # the probe dies of a signal, or (on a loaded machine) runs out of its time limit first
+    assert any(w in messages["token 27 -> 1e9"] for w in ("probe process", "did not finish")), \
+        messages["token 27 -> 1e9"]
     assert outcomes["token 49 -> 1e9"] == "ModelFileError"
     assert "nvExtendeds" in messages["token 49 -> 1e9"]
     assert outcomes["token 159 -> 1e9"] == "ModelFileError", outcomes

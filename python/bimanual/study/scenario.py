@@ -75,7 +75,12 @@ def read_document(path) -> dict:
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
-        raise fail(f"not valid TOML: {e}") from None
+        # tomllib says where, not what: quote the line (a repeated key names itself there)
+        line = re.search(r"at line (\d+)", str(e))
+        lines = text.splitlines()
+        quoted = (f": {lines[int(line.group(1)) - 1].strip()[:80]!r}"
+                  if line and 0 < int(line.group(1)) <= len(lines) else "")
+        raise fail(f"not valid TOML: {e}{quoted}") from None
     except RecursionError:
         raise fail("not valid TOML: arrays or tables nested too deeply") from None
 
