@@ -137,7 +137,8 @@ def control_periods(setup: Setup, horizon_s: float | None = None) -> int:
     """Control periods in a run of ``horizon_s`` (default: the setup's)."""
     horizon = setup.horizon_s if horizon_s is None else horizon_s
     rate = setup.controller.rate_hz
-    return int(round(horizon * rate)) if np.isfinite(horizon) and horizon > 0 else 0
+    periods = horizon * rate if np.isfinite(horizon) and horizon > 0 else 0.0
+    return int(round(periods)) if np.isfinite(periods) else 2 ** 62  # 1e308 s at 200 Hz overflows
 
 
 def plant_steps(setup: Setup, horizon_s: float | None = None) -> int:
