@@ -85,7 +85,11 @@ if(BIMANUAL_BUILD_PYTHON)
   execute_process(COMMAND "${Python_EXECUTABLE}" -m nanobind --cmake_dir
                   OUTPUT_STRIP_TRAILING_WHITESPACE OUTPUT_VARIABLE nanobind_ROOT)
   find_package(nanobind CONFIG REQUIRED)
-  nanobind_add_module(_core NB_STATIC python/src/core_bindings.cpp)
+  # NOMINSIZE: the binding is compiled at the library's -O3, not nanobind's default -Os. Eigen's
+  # templates are instantiated in both translation units and the linker keeps one copy of each;
+  # with -Os it could keep the binding's size-optimised copy, and the step called from Python ran
+  # about twice slower than the same step in C++.
+  nanobind_add_module(_core NB_STATIC NOMINSIZE python/src/core_bindings.cpp)
   target_link_libraries(_core PRIVATE bimanual)
   # Find libpinocchio*.so of the `pin` wheel next to us in site-packages, without LD_LIBRARY_PATH.
   set(_bimanual_rpath "$ORIGIN/../cmeel.prefix/lib")

@@ -1,5 +1,7 @@
 #include "bimanual/errors.hpp"
 
+#include "bimanual/status.hpp"
+
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
 
@@ -23,6 +25,15 @@ void checkFinite(const Eigen::DenseBase<Derived>& x, const char* name) {
       if (!std::isfinite(x(i, j))) {
         std::ostringstream msg;
         msg << name << ": expected finite values, got " << x(i, j) << " at index ";
+        if (x.cols() == 1)
+          msg << i;
+        else
+          msg << "(" << i << ", " << j << ")";
+        throw InvalidArgument(msg.str());
+      } else if (std::abs(x(i, j)) > kInputBound) {
+        std::ostringstream msg;
+        msg << name << ": expected |x| <= " << fmt(kInputBound)
+            << " (larger values overflow the dynamics), got " << fmt(x(i, j)) << " at index ";
         if (x.cols() == 1)
           msg << i;
         else
@@ -98,6 +109,9 @@ void checkPositive(double x, const char* name) {
   if (!(std::isfinite(x) && x > 0))
     throw InvalidArgument(std::string(name) + ": expected a finite positive number, got " +
                           fmt(x));
+  if (x > kInputBound)
+    throw InvalidArgument(std::string(name) + ": expected a number <= " + fmt(kInputBound) +
+                          " (larger values overflow the dynamics), got " + fmt(x));
 }
 
 }  // namespace bimanual::detail

@@ -47,7 +47,8 @@ class CallOrderError : public std::logic_error {
 
 namespace detail {
 
-/// Throws InvalidArgument unless `x` has `expected` entries and all of them are finite.
+/// Throws InvalidArgument unless `x` has `expected` entries and all of them are finite and of
+/// magnitude <= kInputBound (status.hpp; the checks below bound their entries the same way).
 /// `what` describes the expected size in words, e.g. "model.nq".
 void checkVector(const Eigen::Ref<const Eigen::VectorXd>& x, Eigen::Index expected,
                  const char* name, const char* what);
@@ -67,7 +68,7 @@ void checkRotation(const Eigen::Ref<const Eigen::MatrixXd>& R, const char* name)
 /// 0 0 0 1).
 void checkRigidTransform(const Eigen::Ref<const Eigen::MatrixXd>& T, const char* name);
 
-/// Throws InvalidArgument unless `x` is finite and positive.
+/// Throws InvalidArgument unless `x` is finite, positive and <= kInputBound.
 void checkPositive(double x, const char* name);
 
 /// "3.1e-13": a number formatted for messages.

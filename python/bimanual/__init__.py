@@ -5,8 +5,10 @@ Manipulation Using Orthogonal Decomposition: An Analytic Approach" (see docs/ref
 """
 
 from bimanual._core import (
+    ArgumentTypeError,
     BimanualError,
     CallOrderError,
+    Check,
     Controller,
     CostKind,
     InitialEstimate,
@@ -17,6 +19,8 @@ from bimanual._core import (
     ObjectReference,
     PlanarPaperParameters,
     SingularConfigurationError,
+    Status,
+    StepReport,
     SystemModel,
     TaskSpace,
     UnknownFrameError,

@@ -215,8 +215,17 @@ def _bench(args: argparse.Namespace) -> int:
 # --- end of bimanual bench ----------------------------------------------------------------------
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with one error format for every command: the usage, then one line
+    ``bimanual: error: message``, exit status 2 (as for a bad input file or value)."""
+
+    def error(self, message: str):
+        self.print_usage(sys.stderr)
+        self.exit(2, f"bimanual: error: {message}\n")
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="bimanual",
         description="Analytic inverse dynamics and contact forces for two arms holding one object.",
     )
@@ -243,10 +252,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return args.func(args)
     except BimanualError as e:  # a bad input or setting: the message says which; no traceback
-        print(f"bimanual {args.command}: error: {e}", file=sys.stderr)
+        print(f"bimanual: error: {e}", file=sys.stderr)
         return 2
     except SimulationDiverged as e:  # a run that failed physically
-        print(f"bimanual {args.command}: the simulation diverged: {e}", file=sys.stderr)
+        print(f"bimanual: error: the simulation diverged: {e}", file=sys.stderr)
         return 1
 
 

@@ -21,8 +21,16 @@
 
 #include <optional>
 #include <string>
+#include <vector>
 
 namespace bimanual::python {
+
+/// An argument of the wrong type (a str for a number, None for a system, complex values):
+/// raised as bimanual.ArgumentTypeError, an InvalidArgumentError that is also a TypeError.
+class ArgumentTypeError : public InvalidArgument {
+ public:
+  using InvalidArgument::InvalidArgument;
+};
 
 /// An array argument exactly as Python gave it; converted by vectorArg / matrixArg.
 struct ArrayLike {
@@ -104,12 +112,15 @@ inline F64Array floatValues(nanobind::handle x, const char* name, int ndim,
   try {
     a = numpy.attr("asarray")(x);
   } catch (const nb::python_error&) {
-    throw fail(describeValue(x, nb::handle()) + ", which numpy cannot convert to an array");
+    throw ArgumentTypeError(std::string(name) + ": expected " + expected + ", got " +
+                            describeValue(x, nb::handle()) +
+                            ", which numpy cannot convert to an array");
   }
   const std::string kind = nb::cast<std::string>(a.attr("dtype").attr("kind"));
-  if (x.is_none() || kind.size() != 1 || std::string("biuf").find(kind[0]) == std::string::npos ||
-      nb::cast<int>(a.attr("ndim")) != ndim)
-    throw fail(describeValue(x, a));
+  if (x.is_none() || kind.size() != 1 || std::string("biuf").find(kind[0]) == std::string::npos)
+    throw ArgumentTypeError(std::string(name) + ": expected " + expected + ", got " +
+                            describeValue(x, a));
+  if (nb::cast<int>(a.attr("ndim")) != ndim) throw fail(describeValue(x, a));
   nb::object c = numpy.attr("ascontiguousarray")(a, "dtype"_a = "float64");
   if (!nb::try_cast(c, array, false))  // cannot happen: c is a native float64 C array
     throw fail(describeValue(x, a));
@@ -187,6 +198,103 @@ inline bool scalarArg(ArrayLike x, double& out) {
     return false;
   out = nb::cast<double>(a.attr("item")());
   return true;
+}
+
+
+/// A short description of what the caller passed: "'abc' (str)", "None", "[1.0] (list)".
+inline std::string describeObject(nanobind::handle x) {
+  namespace nb = nanobind;
+  if (x.is_none()) return "None";
+  std::string text = nb::repr(x).c_str();
+  if (text.size() > 60) text = text.substr(0, 57) + "...";
+  return text + " (" + std::string(nb::type_name(x.type()).c_str()) + ")";
+}
+
+/// A real number argument (Python or numpy scalar, 0-d array); anything else is rejected with
+/// "NAME: expected a real number, got ...". The range is the core's check.
+inline double numberArg(ArrayLike x, const char* name) {
+  double out = 0.0;
+  if (PyBool_Check(x.object.ptr()) || !scalarArg(x, out))
+    throw ArgumentTypeError(std::string(name) + ": expected a real number, got " +
+                          describeObject(x.object));
+  return out;
+}
+
+/// An integer argument in [lo, hi] (Python or numpy integer); floats, strings and integers out
+/// of range are rejected naming `name`.
+inline int intArg(ArrayLike x, const char* name, long long lo, long long hi,
+                  const char* meaning = "") {
+  namespace nb = nanobind;
+  PyObject* o = x.object.ptr();
+  const bool integer = !PyBool_Check(o) && (PyLong_Check(o) || PyIndex_Check(o)) &&
+                       !PyFloat_Check(o);
+  std::string range = "an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
+  if (*meaning) range += std::string(" (") + meaning + ")";
+  if (!integer)
+    throw ArgumentTypeError(std::string(name) + ": expected " + range + ", got " +
+                          describeObject(x.object));
+  nb::object index = nb::steal(PyNumber_Index(o));
+  if (!index.is_valid()) {
+    PyErr_Clear();
+    throw InvalidArgument(std::string(name) + ": expected " + range + ", got " +
+                          describeObject(x.object));
+  }
+  int overflow = 0;
+  const long long value = PyLong_AsLongLongAndOverflow(index.ptr(), &overflow);
+  if (overflow != 0 || value < lo || value > hi)
+    throw InvalidArgument(std::string(name) + ": expected " + range + ", got " +
+                          std::string(nb::str(index).c_str()));
+  return static_cast<int>(value);
+}
+
+/// A str argument; bytes and everything else are rejected naming `name`. A NUL character is
+/// rejected too (the C++ side would cut the string there).
+inline std::string stringArg(nanobind::handle x, const char* name) {
+  namespace nb = nanobind;
+  if (!nb::isinstance<nb::str>(x))
+    throw ArgumentTypeError(std::string(name) + ": expected a str, got " + describeObject(x));
+  std::string s = nb::cast<std::string>(x);
+  if (s.find('\0') != std::string::npos)
+    throw InvalidArgument(std::string(name) + ": expected a str without NUL characters, got one "
+                          "at position " + std::to_string(s.find('\0')));
+  return s;
+}
+
+/// A list (or tuple) of str, e.g. joint names.
+inline std::vector<std::string> stringListArg(nanobind::handle x, const char* name) {
+  namespace nb = nanobind;
+  if (nb::isinstance<nb::str>(x) || !(nb::isinstance<nb::list>(x) || nb::isinstance<nb::tuple>(x)))
+    throw ArgumentTypeError(std::string(name) + ": expected a list of str, got " +
+                          describeObject(x));
+  std::vector<std::string> out;
+  for (nb::handle item : x) {
+    if (!nb::isinstance<nb::str>(item))
+      throw ArgumentTypeError(std::string(name) + ": expected a list of str, got an item " +
+                            describeObject(item));
+    out.push_back(stringArg(item, name));
+  }
+  return out;
+}
+
+/// An argument that must be a member of the bound enum E (`what` lists them), by value.
+template <typename E>
+E enumArg(nanobind::handle x, const char* name, const char* what) {
+  namespace nb = nanobind;
+  if (!nb::isinstance<E>(x))
+    throw ArgumentTypeError(std::string(name) + ": expected " + what + ", got " +
+                          describeObject(x));
+  return nb::cast<E>(x);
+}
+
+/// An argument that must be an instance of the bound class T (`what`, e.g. "a
+/// bimanual.SystemModel"): a reference to it, or InvalidArgument naming `name`.
+template <typename T>
+T& objectArg(nanobind::handle x, const char* name, const char* what) {
+  namespace nb = nanobind;
+  if (!nb::isinstance<T>(x))
+    throw ArgumentTypeError(std::string(name) + ": expected " + what + ", got " +
+                          describeObject(x));
+  return nb::cast<T&>(x);
 }
 
 }  // namespace bimanual::python

@@ -23,6 +23,12 @@ namespace nb = nanobind;
 using namespace nb::literals;
 using namespace bimanual;
 using bimanual::python::ArrayLike;
+using bimanual::python::enumArg;
+using bimanual::python::intArg;
+using bimanual::python::numberArg;
+using bimanual::python::objectArg;
+using bimanual::python::stringArg;
+using bimanual::python::stringListArg;
 using bimanual::python::matrixArg;
 using bimanual::python::optionalVectorArg;
 using bimanual::python::scalarArg;
@@ -38,6 +44,7 @@ namespace {
 
 PyObject* g_error = nullptr;
 PyObject* g_invalid = nullptr;
+PyObject* g_type = nullptr;
 PyObject* g_unknown_frame = nullptr;
 PyObject* g_model_file = nullptr;
 PyObject* g_singular = nullptr;
@@ -51,22 +58,50 @@ PyObject* newException(nb::module_& m, const char* name, PyObject* bases, const 
   return type;
 }
 
+const char* kSystemWhat = "a bimanual.SystemModel";
+const char* kObjectWhat = "a bimanual.ObjectModel";
+const char* kTaskSpaceWhat = "a bimanual.TaskSpace (TaskSpace.PLANAR or TaskSpace.SPATIAL)";
+const char* kCostWhat = "a bimanual.CostKind (CostKind.TORQUE or CostKind.CONTACT_FORCE)";
+
+const SystemModel& systemArg(nb::handle x, const char* name) {
+  return objectArg<SystemModel>(x, name, kSystemWhat);
+}
+TaskSpace taskSpaceArg(nb::handle x) {
+  return enumArg<TaskSpace>(x, "task_space", kTaskSpaceWhat);
+}
+
+/// An optional array given explicitly must not be empty: None (not an empty array) asks for the
+/// default, so an empty array is a mistake, not a request.
+void checkGiven(Eigen::Index size, const char* name, const std::string& expected) {
+  if (size == 0)
+    throw InvalidArgument(std::string(name) + ": expected " + expected +
+                          ", got an empty array (pass None for the default)");
+}
+
 /// A gain given as a number (Python or numpy scalar: times identity) or a k x k matrix.
 Mat gainMatrix(ArrayLike value, int k, const char* name) {
   double number = 0.0;
+  const std::string expected = std::string(name) + ": expected a number or a " +
+                               std::to_string(k) + "x" + std::to_string(k) + " matrix";
   if (scalarArg(value, number)) return number * Mat::Identity(k, k);
   if (value.object.is_none() || nb::isinstance<nb::str>(value.object))
-    throw InvalidArgument(std::string(name) + ": expected a number or a " + std::to_string(k) +
-                          "x" + std::to_string(k) + " matrix, got " +
-                          nb::repr(value.object).c_str());
-  try {
-    return matrixArg(value, name, k, k);
-  } catch (const InvalidArgument& e) {
+    throw bimanual::python::ArgumentTypeError(expected + ", got " +
+                                              bimanual::python::describeObject(value.object));
+  // The matrix's own message, with this argument's expectation.
+  auto reword = [&](const InvalidArgument& e) {
     const std::string what = e.what();
     const auto got = what.find(", got ");
-    throw InvalidArgument(std::string(name) + ": expected a number or a " + std::to_string(k) +
-                          "x" + std::to_string(k) + " matrix" +
-                          (got == std::string::npos ? ": " + what : what.substr(got)));
+    return expected + (got == std::string::npos ? ": " + what : what.substr(got));
+  };
+  try {
+    Mat K = matrixArg(value, name, k, k);
+    checkGiven(K.size(), name, "a number or a " + std::to_string(k) + "x" + std::to_string(k) +
+                                   " matrix");
+    return K;
+  } catch (const bimanual::python::ArgumentTypeError& e) {
+    throw bimanual::python::ArgumentTypeError(reword(e));
+  } catch (const InvalidArgument& e) {
+    throw InvalidArgument(reword(e));
   }
 }
 
@@ -103,7 +138,8 @@ Eigen::Vector3d leverArm(ArrayLike p, const char* name) {
 }
 
 /// G_o = [G_oa; G_ob], eq. (3), from two lever arms.
-Mat graspMatrixOf(TaskSpace space, ArrayLike p_oa, ArrayLike p_ob) {
+Mat graspMatrixOf(nb::handle space_in, ArrayLike p_oa, ArrayLike p_ob) {
+  const TaskSpace space = taskSpaceArg(space_in);
   const int k = taskDimension(space);
   Mat G_o(2 * k, k);
   graspMatrix(space, leverArm(p_oa, "p_oa"), leverArm(p_ob, "p_ob"), G_o);
@@ -111,7 +147,8 @@ Mat graspMatrixOf(TaskSpace space, ArrayLike p_oa, ArrayLike p_ob) {
 }
 
 /// Eq. (16) for a given grasp matrix and stacked force, with the checks a real-time step skips.
-std::pair<Vec, Vec> forceSplit(ArrayLike G_o_in, ArrayLike lambda_in, double rank_tolerance) {
+std::pair<Vec, Vec> forceSplit(ArrayLike G_o_in, ArrayLike lambda_in, ArrayLike tolerance_in) {
+  const double rank_tolerance = numberArg(tolerance_in, "rank_tolerance");
   if (!(std::isfinite(rank_tolerance) && rank_tolerance > 0 && rank_tolerance < 1))
     throw InvalidArgument("rank_tolerance: expected a number in (0, 1), got " +
                           detail::fmt(rank_tolerance));
@@ -168,7 +205,7 @@ InitialEstimate initialEstimateOf(nb::handle value) {
     if (name == "zero") return InitialEstimate::Zero;
     if (name == "static_hold") return InitialEstimate::StaticHold;
   }
-  throw InvalidArgument(std::string("initial_estimate: expected one of ") +
+  throw bimanual::python::ArgumentTypeError(std::string("initial_estimate: expected one of ") +
                         kInitialEstimateChoices + " (or a bimanual InitialEstimate), got " +
                         nb::repr(value).c_str());
 }
@@ -265,6 +302,9 @@ NB_MODULE(_core, m) {
                          "Root of the exceptions raised by bimanual.");
   g_invalid = newException(m, "InvalidArgumentError", PyTuple_Pack(2, g_error, PyExc_ValueError),
                            "Wrong size, non-finite value, bad weight or unknown name.");
+  g_type = newException(m, "ArgumentTypeError", PyTuple_Pack(2, g_invalid, PyExc_TypeError),
+                        "An argument of the wrong type (a str for a number, None for a system, "
+                        "complex values): an InvalidArgumentError and a TypeError.");
   g_unknown_frame = newException(m, "UnknownFrameError", PyTuple_Pack(1, g_invalid),
                                  "A frame name the robot model does not have.");
   g_model_file = newException(m, "ModelFileError", PyTuple_Pack(1, g_invalid),
@@ -279,6 +319,8 @@ NB_MODULE(_core, m) {
       std::rethrow_exception(p);
     } catch (const UnknownFrame& e) {
       PyErr_SetString(g_unknown_frame, e.what());
+    } catch (const bimanual::python::ArgumentTypeError& e) {
+      PyErr_SetString(g_type, e.what());
     } catch (const ModelFileError& e) {
       PyErr_SetString(g_model_file, e.what());
     } catch (const InvalidArgument& e) {
@@ -305,12 +347,62 @@ NB_MODULE(_core, m) {
              "the rough model's static-hold term of eq. (18) at the current q, v = 0, a = 0: "
              "(P S^T)^# P J_ob^T [-m_bar g; 0]");
 
+  nb::enum_<Status>(m, "Status", "Outcome of Controller.try_step / ModelFreeController.try_step.")
+      .value("OK", Status::Ok, "tau, lambda and a_des are valid")
+      .value("SINGULAR", Status::Singular,
+             "a rank test failed or a_des violates the closure constraint: no valid tau")
+      .value("INVALID_INPUT", Status::InvalidInput,
+             "an argument of the wrong size, non-finite, overflowing, or not a rotation")
+      .value("NON_FINITE", Status::NonFinite,
+             "the computation gave non-finite tau or lambda from valid inputs");
+  nb::enum_<Check>(m, "Check", "Which test of a step failed (StepReport.check).")
+      .value("NONE", Check::None)
+      .value("SIZE", Check::Size)
+      .value("NON_FINITE_VALUE", Check::NonFiniteValue)
+      .value("OVERFLOW", Check::Overflow)
+      .value("NOT_ROTATION", Check::NotRotation)
+      .value("NOT_RIGHT_HANDED", Check::NotRightHanded)
+      .value("GRASP_JACOBIAN_RANK", Check::GraspJacobianRank)
+      .value("TASK_RANK", Check::TaskRank)
+      .value("HAND_JACOBIAN_RANK", Check::HandJacobianRank)
+      .value("HAND_JACOBIAN_CONDITIONING", Check::HandJacobianConditioning)
+      .value("ACTUATION_RANK", Check::ActuationRank)
+      .value("NOT_CONVEX", Check::NotConvex)
+      .value("CLOSURE", Check::Closure)
+      .value("NON_FINITE_RESULT", Check::NonFiniteResult);
+  nb::class_<StepReport>(m, "StepReport",
+                         "What the last step found (Controller.last_report): status, the failed "
+                         "check, the argument or matrix at fault (what), the entry (index, col), "
+                         "expected and received sizes or ranks, the offending value and the bound "
+                         "it broke, the smallest QR pivot of the step; message says it in words.")
+      .def_ro("status", &StepReport::status)
+      .def_ro("check", &StepReport::check)
+      .def_prop_ro("what", [](const StepReport& r) { return std::string(r.what); })
+      .def_prop_ro("expected_words",
+                   [](const StepReport& r) { return std::string(r.expected_words); })
+      .def_ro("index", &StepReport::index)
+      .def_ro("col", &StepReport::col)
+      .def_ro("expected", &StepReport::expected)
+      .def_ro("received", &StepReport::received)
+      .def_ro("value", &StepReport::value)
+      .def_ro("bound", &StepReport::bound)
+      .def_ro("pivot", &StepReport::pivot)
+      .def_prop_ro("ok", &StepReport::ok)
+      .def_prop_ro("message", [](const StepReport& r) { return describe(r); },
+                   "the message that step() raises for this report ('' when ok)")
+      .def("__repr__", [](const StepReport& r) {
+        return std::string("StepReport(status=") + toString(r.status) +
+               (r.ok() ? ")" : ", message=" + describe(r) + ")");
+      });
+
   // --- object ------------------------------------------------------------------------------------
   nb::class_<ObjectModel>(m, "ObjectModel",
                           "The rigidly held object: mass, inertia about its CoM (object frame), and "
                           "the placements (4x4) of grasp frames a and b in the object frame.")
       .def(nb::init<>())
-      .def_rw("mass", &ObjectModel::mass, "m_o [kg]")
+      .def_prop_rw(
+          "mass", [](const ObjectModel& o) { return o.mass; },
+          [](ObjectModel& o, ArrayLike x) { o.mass = numberArg(x, "mass"); }, "m_o [kg]")
       .def_prop_rw(
           "inertia", [](const ObjectModel& o) { return o.inertia; },
           [](ObjectModel& o, ArrayLike x) { o.inertia = fixedMatrixArg<3>(x, "inertia"); },
@@ -325,9 +417,9 @@ NB_MODULE(_core, m) {
           "(4, 4) placement of grasp frame b in the object frame")
       .def_static(
           "from_poses",
-          [](double mass, ArrayLike inertia, ArrayLike object_pose, ArrayLike hand_a_pose,
+          [](ArrayLike mass, ArrayLike inertia, ArrayLike object_pose, ArrayLike hand_a_pose,
              ArrayLike hand_b_pose) {
-            return ObjectModel::fromPoses(mass, fixedMatrixArg<3>(inertia, "inertia"),
+            return ObjectModel::fromPoses(numberArg(mass, "mass"), fixedMatrixArg<3>(inertia, "inertia"),
                                           fixedMatrixArg<4>(object_pose, "object_pose"),
                                           fixedMatrixArg<4>(hand_a_pose, "hand_a_pose"),
                                           fixedMatrixArg<4>(hand_b_pose, "hand_b_pose"));
@@ -337,8 +429,8 @@ NB_MODULE(_core, m) {
                   "hand_a_pose, hand_b_pose: grasp_i = object_pose^-1 hand_i_pose.")
       .def_static(
           "planar",
-          [](double mass, double izz, ArrayLike grasp_a, ArrayLike grasp_b) {
-            return ObjectModel::planar(mass, izz, vector3Arg(grasp_a, "grasp_a", "(x, y, theta)"),
+          [](ArrayLike mass, ArrayLike izz, ArrayLike grasp_a, ArrayLike grasp_b) {
+            return ObjectModel::planar(numberArg(mass, "mass"), numberArg(izz, "izz"), vector3Arg(grasp_a, "grasp_a", "(x, y, theta)"),
                                        vector3Arg(grasp_b, "grasp_b", "(x, y, theta)"));
           },
           "mass"_a, "izz"_a, "grasp_a"_a, "grasp_b"_a,
@@ -354,28 +446,51 @@ NB_MODULE(_core, m) {
                           "task space, joint damping and the actuation matrix S (constant).")
       .def_static(
           "from_urdf_file",
-          [](const std::string& path, const std::string& frame_a, const std::string& frame_b,
-             TaskSpace space, const ObjectModel& object, const std::vector<std::string>& locked,
-             std::optional<ArrayLike> q_locked) {
-            return SystemModel::fromUrdfFile(path, frame_a, frame_b, space, object, locked,
-                                             optionalVectorArg(q_locked, "q_locked"));
+          [](nb::handle path, nb::handle frame_a, nb::handle frame_b, nb::handle space,
+             nb::handle object, nb::handle locked, std::optional<ArrayLike> q_locked) {
+            Vec q_lock;
+            if (q_locked) {
+              q_lock = vectorArg(*q_locked, "q_locked");
+              checkGiven(q_lock.size(), "q_locked", "one value per locked joint's configuration");
+            }
+            return SystemModel::fromUrdfFile(
+                stringArg(path, "path"), stringArg(frame_a, "frame_a"),
+                stringArg(frame_b, "frame_b"), taskSpaceArg(space),
+                objectArg<ObjectModel>(object, "object", kObjectWhat),
+                stringListArg(locked, "locked_joints"), q_lock);
           },
           "path"_a, "frame_a"_a, "frame_b"_a, "task_space"_a, "object"_a,
-          "locked_joints"_a = std::vector<std::string>(), "q_locked"_a = nb::none(),
+          "locked_joints"_a = nb::list(), "q_locked"_a = nb::none(),
                   "Load the robot from a URDF file; locked_joints are fixed at q_locked "
                   "(neutral if empty).")
       .def_static(
           "from_urdf_string",
-          [](const std::string& xml, const std::string& frame_a, const std::string& frame_b,
-             TaskSpace space, const ObjectModel& object, const std::vector<std::string>& locked,
-             std::optional<ArrayLike> q_locked) {
-            return SystemModel::fromUrdfString(xml, frame_a, frame_b, space, object, locked,
-                                               optionalVectorArg(q_locked, "q_locked"));
+          [](nb::handle xml, nb::handle frame_a, nb::handle frame_b, nb::handle space,
+             nb::handle object, nb::handle locked, std::optional<ArrayLike> q_locked) {
+            Vec q_lock;
+            if (q_locked) {
+              q_lock = vectorArg(*q_locked, "q_locked");
+              checkGiven(q_lock.size(), "q_locked", "one value per locked joint's configuration");
+            }
+            return SystemModel::fromUrdfString(
+                stringArg(xml, "xml"), stringArg(frame_a, "frame_a"),
+                stringArg(frame_b, "frame_b"), taskSpaceArg(space),
+                objectArg<ObjectModel>(object, "object", kObjectWhat),
+                stringListArg(locked, "locked_joints"), q_lock);
           },
           "xml"_a, "frame_a"_a, "frame_b"_a, "task_space"_a, "object"_a,
-          "locked_joints"_a = std::vector<std::string>(), "q_locked"_a = nb::none(),
+          "locked_joints"_a = nb::list(), "q_locked"_a = nb::none(),
                   "As from_urdf_file, from the URDF's XML text.")
-      .def_static("from_serialized_robot", &SystemModel::fromSerializedRobot, "archive"_a,
+      .def_static(
+          "from_serialized_robot",
+          [](nb::handle archive, nb::handle frame_a, nb::handle frame_b, nb::handle space,
+             nb::handle object) {
+            return SystemModel::fromSerializedRobot(
+                stringArg(archive, "archive"), stringArg(frame_a, "frame_a"),
+                stringArg(frame_b, "frame_b"), taskSpaceArg(space),
+                objectArg<ObjectModel>(object, "object", kObjectWhat));
+          },
+          "archive"_a,
                   "frame_a"_a, "frame_b"_a, "task_space"_a, "object"_a,
                   "From pinocchio.Model.saveToString() (see bimanual.from_pinocchio).")
       .def("serialized_robot", &SystemModel::serializedRobot,
@@ -389,7 +504,12 @@ NB_MODULE(_core, m) {
       .def_prop_ro("frame_b", &SystemModel::frameNameB)
       .def_prop_ro("frame_names", &SystemModel::frameNames)
       .def_prop_ro("joint_names", &SystemModel::jointNames)
-      .def_prop_rw("object", &SystemModel::object, &SystemModel::setObject, "the ObjectModel (a copy)")
+      .def_prop_rw(
+          "object", &SystemModel::object,
+          [](SystemModel& s, nb::handle o) {
+            s.setObject(objectArg<ObjectModel>(o, "object", kObjectWhat));
+          },
+          "the ObjectModel (a copy)")
       .def_prop_rw("damping", &SystemModel::damping,
                    [](SystemModel& s, ArrayLike d) { s.setDamping(vectorArg(d, "damping", s.nv())); },
                    "(nv) viscous joint damping, h includes diag(d) v [N m s/rad]")
@@ -403,7 +523,7 @@ NB_MODULE(_core, m) {
                    "(3) gravity on arms and object [m/s^2]")
       .def_prop_rw("reference_configuration", &SystemModel::referenceConfiguration,
                    [](SystemModel& s, ArrayLike q) {
-                     s.setReferenceConfiguration(vectorArg(q, "q_reference", s.nq()));
+                     s.setReferenceConfiguration(vectorArg(q, "reference_configuration", s.nq()));
                    },
                    "(nq) a configuration at which the chain closes (e.g. the paper's q0)")
       .def("neutral_configuration", &SystemModel::neutralConfiguration)
@@ -420,12 +540,36 @@ NB_MODULE(_core, m) {
       .def_static("authors", &PlanarPaperParameters::authors,
                   "What appear to be the authors' settings: q0 third joints -pi/6, +pi/6; third "
                   "link inertia from 1.5 kg; no gravity; damping 2 N m s/rad.")
-      .def_rw("link_mass", &PlanarPaperParameters::link_mass)
-      .def_rw("link_length", &PlanarPaperParameters::link_length)
-      .def_rw("link_inertia_mass", &PlanarPaperParameters::link_inertia_mass)
-      .def_rw("link_width", &PlanarPaperParameters::link_width)
-      .def_rw("base_x_a", &PlanarPaperParameters::base_x_a)
-      .def_rw("base_x_b", &PlanarPaperParameters::base_x_b)
+      .def_prop_rw(
+          "link_mass", [](const PlanarPaperParameters& p) { return p.link_mass; },
+          [](PlanarPaperParameters& p, ArrayLike x) {
+            const VectorArg v = vectorArg(x, "link_mass", 3);
+            detail::checkVector(v, 3, "link_mass", "one value per link of an arm");
+            for (int i = 0; i < 3; ++i) p.link_mass[i] = v[i];
+          })
+      .def_prop_rw(
+          "link_length", [](const PlanarPaperParameters& p) { return p.link_length; },
+          [](PlanarPaperParameters& p, ArrayLike x) {
+            const VectorArg v = vectorArg(x, "link_length", 3);
+            detail::checkVector(v, 3, "link_length", "one value per link of an arm");
+            for (int i = 0; i < 3; ++i) p.link_length[i] = v[i];
+          })
+      .def_prop_rw(
+          "link_inertia_mass", [](const PlanarPaperParameters& p) { return p.link_inertia_mass; },
+          [](PlanarPaperParameters& p, ArrayLike x) {
+            const VectorArg v = vectorArg(x, "link_inertia_mass", 3);
+            detail::checkVector(v, 3, "link_inertia_mass", "one value per link of an arm");
+            for (int i = 0; i < 3; ++i) p.link_inertia_mass[i] = v[i];
+          })
+      .def_prop_rw(
+          "link_width", [](const PlanarPaperParameters& p) { return p.link_width; },
+          [](PlanarPaperParameters& p, ArrayLike x) { p.link_width = numberArg(x, "link_width"); })
+      .def_prop_rw(
+          "base_x_a", [](const PlanarPaperParameters& p) { return p.base_x_a; },
+          [](PlanarPaperParameters& p, ArrayLike x) { p.base_x_a = numberArg(x, "base_x_a"); })
+      .def_prop_rw(
+          "base_x_b", [](const PlanarPaperParameters& p) { return p.base_x_b; },
+          [](PlanarPaperParameters& p, ArrayLike x) { p.base_x_b = numberArg(x, "base_x_b"); })
       .def_prop_rw(
           "q0", [](const PlanarPaperParameters& p) { return p.q0; },
           [](PlanarPaperParameters& p, ArrayLike x) {
@@ -433,16 +577,30 @@ NB_MODULE(_core, m) {
             detail::checkVector(q0, 6, "q0", "the six joints of the planar system");
             p.q0 = q0;
           })
-      .def_rw("object_mass", &PlanarPaperParameters::object_mass)
-      .def_rw("object_izz", &PlanarPaperParameters::object_izz)
+      .def_prop_rw(
+          "object_mass", [](const PlanarPaperParameters& p) { return p.object_mass; },
+          [](PlanarPaperParameters& p, ArrayLike x) { p.object_mass = numberArg(x, "object_mass"); })
+      .def_prop_rw(
+          "object_izz", [](const PlanarPaperParameters& p) { return p.object_izz; },
+          [](PlanarPaperParameters& p, ArrayLike x) { p.object_izz = numberArg(x, "object_izz"); })
       .def_prop_rw(
           "object_z0", [](const PlanarPaperParameters& p) { return p.object_z0; },
           [](PlanarPaperParameters& p, ArrayLike x) {
             p.object_z0 = vector3Arg(x, "object_z0", "planar z = (x, y, theta)");
           })
-      .def_rw("gravity", &PlanarPaperParameters::gravity)
-      .def_rw("damping", &PlanarPaperParameters::damping);
-  m.def("paper_planar_system_from", &paperPlanarSystem, "parameters"_a,
+      .def_prop_rw(
+          "gravity", [](const PlanarPaperParameters& p) { return p.gravity; },
+          [](PlanarPaperParameters& p, ArrayLike x) { p.gravity = numberArg(x, "gravity"); })
+      .def_prop_rw(
+          "damping", [](const PlanarPaperParameters& p) { return p.damping; },
+          [](PlanarPaperParameters& p, ArrayLike x) { p.damping = numberArg(x, "damping"); });
+  m.def(
+      "paper_planar_system_from",
+      [](nb::handle parameters) {
+        return paperPlanarSystem(objectArg<PlanarPaperParameters>(
+            parameters, "parameters", "a bimanual.PlanarPaperParameters"));
+      },
+      "parameters"_a,
         "The planar system of [Shahbazi] section IV from PlanarPaperParameters.");
 
   // --- reference and settings --------------------------------------------------------------------
@@ -484,22 +642,36 @@ NB_MODULE(_core, m) {
                          "eq. (21) -> eq. (10) -> eqs. (12), (2), (16).")
       .def(
           "__init__",
-          [](Controller* self, const SystemModel& system, CostKind cost,
+          [](Controller* self, nb::handle system_in, nb::handle cost,
              std::optional<ArrayLike> W_tau, std::optional<ArrayLike> b_tau,
-             std::optional<ArrayLike> W_lambda, ArrayLike kp, ArrayLike kd, double posture_kp,
-             double posture_kd, std::optional<ArrayLike> q_posture, double rank_tolerance) {
+             std::optional<ArrayLike> W_lambda, ArrayLike kp, ArrayLike kd, ArrayLike posture_kp,
+             ArrayLike posture_kd, std::optional<ArrayLike> q_posture, ArrayLike rank_tolerance) {
+            const SystemModel& system = systemArg(system_in, "system");
+            const std::string nu = std::to_string(system.nu()), k2 = std::to_string(2 * system.k());
             ControllerSettings s;
-            s.cost = cost;
-            if (W_tau) s.W_tau = matrixArg(*W_tau, "W_tau", system.nu(), system.nu());
-            if (b_tau) s.b_tau = vectorArg(*b_tau, "b_tau", system.nu());
-            if (W_lambda)
+            s.cost = enumArg<CostKind>(cost, "cost", kCostWhat);
+            if (W_tau) {
+              s.W_tau = matrixArg(*W_tau, "W_tau", system.nu(), system.nu());
+              checkGiven(s.W_tau.size(), "W_tau", "a (" + nu + ", " + nu + ") weight");
+            }
+            if (b_tau) {
+              s.b_tau = vectorArg(*b_tau, "b_tau", system.nu());
+              checkGiven(s.b_tau.size(), "b_tau", "a vector of shape (" + nu + ",)");
+            }
+            if (W_lambda) {
               s.W_lambda = matrixArg(*W_lambda, "W_lambda", 2 * system.k(), 2 * system.k());
+              checkGiven(s.W_lambda.size(), "W_lambda", "a (" + k2 + ", " + k2 + ") weight");
+            }
             s.gains.Kp = gainMatrix(kp, system.k(), "kp");
             s.gains.Kd = gainMatrix(kd, system.k(), "kd");
-            s.gains.posture_kp = posture_kp;
-            s.gains.posture_kd = posture_kd;
-            if (q_posture) s.gains.q_posture = vectorArg(*q_posture, "q_posture", system.nq());
-            s.rank_tolerance = rank_tolerance;
+            s.gains.posture_kp = numberArg(posture_kp, "posture_kp");
+            s.gains.posture_kd = numberArg(posture_kd, "posture_kd");
+            if (q_posture) {
+              s.gains.q_posture = vectorArg(*q_posture, "q_posture", system.nq());
+              checkGiven(s.gains.q_posture.size(), "q_posture",
+                         "a configuration of shape (" + std::to_string(system.nq()) + ",)");
+            }
+            s.rank_tolerance = numberArg(rank_tolerance, "rank_tolerance");
             new (self) Controller(system, s);
           },
           "system"_a, nb::kw_only(), "cost"_a = CostKind::Torque, "W_tau"_a = nb::none(),
@@ -567,10 +739,27 @@ NB_MODULE(_core, m) {
           "One control step in one call: terms, eq. (21), eq. (10), eqs. (12), (2), (16). "
           "Returns tau (nu); the forces are then in lambda_c, lambda_a, ...")
       .def(
+          "try_step",
+          [](Controller& c, ArrayLike q, ArrayLike v, ArrayLike pose, ArrayLike v_des,
+             ArrayLike vdot_des) {
+            const SystemModel& s = c.system();
+            const VectorArg qa = vectorArg(q, "q", s.nq()), va = vectorArg(v, "v", s.nv());
+            return c.tryStep(qa, va, anyReference(s, pose, v_des, vdot_des));
+          },
+          "q"_a, "v"_a, "pose_des"_a, "v_des"_a, "vdot_des"_a,
+          "step() without exceptions for a failing step: returns a Status (Status.OK on "
+          "success) and records the detail in last_report; on failure tau, lambda_c and a_des "
+          "are NaN. Arguments that are not arrays of numbers, or a reference of the wrong shape, "
+          "still raise InvalidArgumentError.")
+      .def_prop_ro("last_report", [](const Controller& c) { return c.lastReport(); },
+                   "StepReport of the last step (or stage)")
+      .def(
           "step_reference",
-          [](Controller& c, ArrayLike q, ArrayLike v, const ObjectReference& r) {
+          [](Controller& c, ArrayLike q, ArrayLike v, nb::handle r) {
             return Vec(c.step(vectorArg(q, "q", c.system().nq()),
-                              vectorArg(v, "v", c.system().nv()), r));
+                              vectorArg(v, "v", c.system().nv()),
+                              objectArg<ObjectReference>(r, "reference",
+                                                         "a bimanual.ObjectReference")));
           },
           "q"_a, "v"_a, "reference"_a, "step() with an ObjectReference.")
       .def_prop_ro("tau", [](const Controller& c) { return Vec(c.tau()); }, "(nu) eq. (10)")
@@ -607,17 +796,22 @@ NB_MODULE(_core, m) {
       "Object-model-free control by time-delayed estimation, eqs. (17)-(20).")
       .def(
           "__init__",
-          [](ModelFreeController* self, const SystemModel& rough_system, int delay_steps,
-             std::optional<ArrayLike> W_tau, ArrayLike kp, ArrayLike kd, double rank_tolerance,
+          [](ModelFreeController* self, nb::handle system_in, ArrayLike delay_steps,
+             std::optional<ArrayLike> W_tau, ArrayLike kp, ArrayLike kd, ArrayLike rank_tolerance,
              nb::handle initial_estimate) {
+            const SystemModel& rough_system = systemArg(system_in, "rough_system");
             ModelFreeSettings s;
-            s.delay_steps = delay_steps;
+            s.delay_steps = intArg(delay_steps, "delay_steps", 1, kMaxDelaySteps,
+                                   "control periods of the delay L");
             s.initial_estimate = initialEstimateOf(initial_estimate);
-            if (W_tau)
+            if (W_tau) {
+              const std::string nu = std::to_string(rough_system.nu());
               s.controller.W_tau = matrixArg(*W_tau, "W_tau", rough_system.nu(), rough_system.nu());
+              checkGiven(s.controller.W_tau.size(), "W_tau", "a (" + nu + ", " + nu + ") weight");
+            }
             s.controller.gains.Kp = gainMatrix(kp, rough_system.k(), "kp");
             s.controller.gains.Kd = gainMatrix(kd, rough_system.k(), "kd");
-            s.controller.rank_tolerance = rank_tolerance;
+            s.controller.rank_tolerance = numberArg(rank_tolerance, "rank_tolerance");
             new (self) ModelFreeController(rough_system, s);
           },
           "rough_system"_a, nb::kw_only(), "delay_steps"_a = 1, "W_tau"_a = nb::none(),
@@ -639,6 +833,19 @@ NB_MODULE(_core, m) {
           "q"_a, "v"_a, "pose_des"_a, "v_des"_a, "vdot_des"_a, "a_measured"_a,
           "Eq. (20). a_measured: joint acceleration measured over the previous control period, "
           "e.g. (v(t) - v(t-1)) / dt from encoders (ignored at the first step). Returns tau.")
+      .def(
+          "try_step",
+          [](ModelFreeController& c, ArrayLike q, ArrayLike v, ArrayLike pose, ArrayLike v_des,
+             ArrayLike vdot_des, ArrayLike a_measured) {
+            const SystemModel& s = c.base().system();
+            const VectorArg qa = vectorArg(q, "q", s.nq()), va = vectorArg(v, "v", s.nv()),
+                            am = vectorArg(a_measured, "a_measured", s.nv());
+            return c.tryStep(qa, va, anyReference(s, pose, v_des, vdot_des), am);
+          },
+          "q"_a, "v"_a, "pose_des"_a, "v_des"_a, "vdot_des"_a, "a_measured"_a,
+          "step() without exceptions for a failing step: a Status, the detail in last_report.")
+      .def_prop_ro("last_report", [](const ModelFreeController& c) { return c.lastReport(); },
+                   "StepReport of the last step")
       .def("reset", &ModelFreeController::reset, "Forget the delayed estimates.")
       .def_prop_ro("tau", [](const ModelFreeController& c) { return Vec(c.tau()); })
       .def_prop_ro("a_des", [](const ModelFreeController& c) { return Vec(c.aDes()); })
@@ -658,14 +865,26 @@ NB_MODULE(_core, m) {
            "Section II terms with the rough object (see Controller.terms).");
   m.def(
       "rough_object_midway",
-      [](const SystemModel& system, ArrayLike q, double mass, ArrayLike inertia_diagonal,
+      [](nb::handle system_in, ArrayLike q_in, ArrayLike mass, ArrayLike inertia_diagonal,
          std::optional<ArrayLike> rotation) {
+        const SystemModel& system = systemArg(system_in, "system");
         Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
-        if (rotation) R = fixedMatrixArg<3>(*rotation, "rotation");
-        return roughObjectMidway(system, vectorArg(q, "q", system.nq()), mass,
-                                 vector3Arg(inertia_diagonal, "inertia_diagonal",
-                                            "principal moments [kg m^2]"),
-                                 R);
+        if (rotation) {
+          R = fixedMatrixArg<3>(*rotation, "rotation");
+          detail::checkRotation(R, "rotation");
+        }
+        const VectorArg q = vectorArg(q_in, "q", system.nq());
+        detail::checkVector(q, system.nq(), "q", "model.nq");
+        const Eigen::Vector3d d =
+            vector3Arg(inertia_diagonal, "inertia_diagonal", "principal moments [kg m^2]");
+        // Principal moments of a body: positive, each at most the sum of the other two.
+        if (!(d.minCoeff() > 0) || !(d[0] <= d[1] + d[2] && d[1] <= d[0] + d[2] &&
+                                     d[2] <= d[0] + d[1]))
+          throw InvalidArgument(
+              "inertia_diagonal: expected principal moments > 0, each at most the sum of the "
+              "other two (a rigid body), got (" + detail::fmt(d[0]) + ", " + detail::fmt(d[1]) +
+              ", " + detail::fmt(d[2]) + ")");
+        return roughObjectMidway(system, q, numberArg(mass, "mass"), d, R);
       },
       "system"_a, "q"_a, "mass"_a, "inertia_diagonal"_a, "rotation"_a = nb::none(),
         "Rough object for the model-free controller: CoM midway between the grasp points at q.");

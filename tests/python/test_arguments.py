@@ -147,7 +147,7 @@ def test_numpy_scalars_are_numbers():
         bimanual.Controller(system, kp=1j)
     with invalid(r"^kd: expected a number or a 3x3 matrix, got None$"):
         bimanual.Controller(system, kd=None)
-    with invalid(r"^kp: expected a number or a 3x3 matrix, got 'stiff'$"):
+    with invalid(r"^kp: expected a number or a 3x3 matrix, got 'stiff' \(str\)$"):
         bimanual.Controller(system, kp="stiff")
 
 

@@ -267,4 +267,5 @@ def test_bad_inputs_do_not_crash():
     ])
     for r in results:
         assert not r.get("crashed"), r["message"]
-        assert r["error"] == "InvalidArgumentError", r
+        # ArgumentTypeError (an object() is not an array) is an InvalidArgumentError too
+        assert "InvalidArgumentError" in r["mro"], r

@@ -105,8 +105,8 @@ def test_classification(valid, raw, outcome):
 
 @pytest.mark.parametrize("returncode, stderr, valid, outcome", [
     (0, "", True, "ok"),
-    (2, "bimanual simulate: error: --horizon: expected at least one control period", False, "ok"),
-    (2, "bimanual simulate: error: something went wrong", False, "unclear_error"),
+    (2, "bimanual: error: --horizon: expected at least one control period", False, "ok"),
+    (2, "bimanual: error: something went wrong", False, "unclear_error"),
     (1, "Traceback (most recent call last):\n  ...\nOSError: x", False, "traceback"),
     (-11, "", False, "crash"),
     (0, "", False, "accepted_invalid"),
