@@ -5,6 +5,7 @@
 
 #include <Eigen/Core>
 
+#include <array>
 #include <memory>
 
 namespace bimanual {
@@ -30,11 +31,51 @@ struct RobotTerms {
   std::unique_ptr<pinocchio::Data> data;  ///< Pinocchio's buffers for the robot
   Eigen::Matrix<double, 6, Eigen::Dynamic> J6;  ///< (6, nv) scratch: the full frame Jacobian
   Eigen::VectorXd zero;      ///< (nv) zeros: a = 0 for the drift accelerations
+  Eigen::VectorXd q_copy;    ///< (nq) scratch: q as the plain vector computeFrameJacobian takes
 };
 
-/// Fills `t` at (q, v). Allocates nothing. Inputs are not checked here (the controller checks).
+/// Sequences of Pinocchio algorithms that fill RobotTerms. All give the same terms up to rounding
+/// (tests/cpp/test_robot_terms.cpp compares them to 1e-13); they differ in what they compute
+/// twice or compute without use. bench/bimanual_terms_bench times them.
+enum class TermsAlgorithm {
+  /// crba, nonLinearEffects, forwardKinematics(q, v, 0), computeJointJacobians, then per hand
+  /// updateFramePlacement, getFrameJacobian, getFrameVelocity, getFrameClassicalAcceleration.
+  /// Four passes over the tree, each computing the joint placements again; the reference of the
+  /// tests and the bench.
+  JointJacobians,
+  /// computeAllTerms: M, nle, data.J, oMi, v and the drift accelerations data.a in one forward
+  /// and one backward pass, plus what the step does not use (dJ, centroidal terms, CoM, energy).
+  AllTerms,
+  /// crba in Pinocchio's WORLD convention, which leaves oMi and the joint Jacobians data.J as
+  /// by-products, then nonLinearEffects, whose data.v and data.a_gf (drift accelerations with
+  /// the base accelerating at -g) give the hand velocities and Jdot v: no kinematics pass.
+  CrbaWorldNle,
+  /// As CrbaWorldNle with h from rnea(q, v, 0) (data.tau): the same passes. In Pinocchio 4.1
+  /// rnea is 1-3 % faster than nonLinearEffects (its forward step forms I a_gf and v x (I v) in
+  /// place; nonLinearEffects goes through Inertia::vxiv).
+  CrbaWorldRnea,
+  /// crba, nonLinearEffects, then computeFrameJacobian per hand (forward kinematics and the
+  /// Jacobian over the hand's supporting joints only); drifts from data.a_gf as in CrbaWorldNle.
+  FrameJacobians,
+};
+
+/// Every TermsAlgorithm, in declaration order.
+inline constexpr std::array<TermsAlgorithm, 5> kTermsAlgorithms{
+    TermsAlgorithm::JointJacobians, TermsAlgorithm::AllTerms, TermsAlgorithm::CrbaWorldNle,
+    TermsAlgorithm::CrbaWorldRnea, TermsAlgorithm::FrameJacobians};
+
+/// The one computeRobotTerms uses unless told otherwise: the fastest on the planar system, Baxter
+/// and TALOS (bench/bimanual_terms_bench: 1.25x, 1.33x, 1.40x faster than JointJacobians).
+inline constexpr TermsAlgorithm kDefaultTermsAlgorithm = TermsAlgorithm::CrbaWorldRnea;
+
+/// snake_case name of an algorithm ("joint_jacobians", "all_terms", ...), as the bench prints it.
+const char* termsAlgorithmName(TermsAlgorithm algorithm);
+
+/// Fills `t` at (q, v) with `algorithm`. Allocates nothing. Inputs are not checked here (the
+/// controller checks).
 void computeRobotTerms(const SystemModel& system, RobotTerms& t,
                        const Eigen::Ref<const Eigen::VectorXd>& q,
-                       const Eigen::Ref<const Eigen::VectorXd>& v);
+                       const Eigen::Ref<const Eigen::VectorXd>& v,
+                       TermsAlgorithm algorithm = kDefaultTermsAlgorithm);
 
 }  // namespace bimanual
