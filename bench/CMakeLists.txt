@@ -31,3 +31,22 @@ target_compile_definitions(bimanual_bench PRIVATE
 # The allocator replacement stays a translation unit of its own (also under CMAKE_UNITY_BUILD).
 set_source_files_properties(${PROJECT_SOURCE_DIR}/tests/cpp/alloc_counter.cpp PROPERTIES
                             SKIP_UNITY_BUILD_INCLUSION ON)
+
+# The cost of the Pinocchio terms alone, by each bimanual::TermsAlgorithm (issue 10): which
+# sequence of Pinocchio algorithms computeRobotTerms uses, and why. Shipped next to bimanual_bench.
+add_executable(bimanual_terms_bench bimanual_terms_bench.cpp
+                                    ${PROJECT_SOURCE_DIR}/tests/cpp/alloc_counter.cpp)
+target_include_directories(bimanual_terms_bench PRIVATE ${PROJECT_SOURCE_DIR}/tests/cpp)
+target_link_libraries(bimanual_terms_bench PRIVATE bimanual::bimanual)
+target_compile_options(bimanual_terms_bench PRIVATE
+  $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra -Wno-unused-parameter -fno-builtin>)
+target_compile_definitions(bimanual_terms_bench PRIVATE
+  BIMANUAL_BENCH_COMPILER="${CMAKE_CXX_COMPILER_ID} ${CMAKE_CXX_COMPILER_VERSION}"
+  BIMANUAL_BENCH_BUILD_TYPE="${CMAKE_BUILD_TYPE}")
+if(BIMANUAL_BUILD_PYTHON)
+  # In the wheel: bimanual/bin/bimanual_terms_bench, finding libpinocchio*.so as bimanual_bench
+  # does.
+  set_target_properties(bimanual_terms_bench PROPERTIES
+                        INSTALL_RPATH "$ORIGIN/../../cmeel.prefix/lib")
+  install(TARGETS bimanual_terms_bench RUNTIME DESTINATION bimanual/bin)
+endif()
