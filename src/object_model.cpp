@@ -30,6 +30,9 @@ ObjectModel ObjectModel::fromPoses(double mass, const Eigen::Matrix3d& inertia,
                                    const Eigen::Matrix4d& object_pose,
                                    const Eigen::Matrix4d& hand_a_pose,
                                    const Eigen::Matrix4d& hand_b_pose) {
+  detail::checkRigidTransform(object_pose, "object_pose");
+  detail::checkRigidTransform(hand_a_pose, "hand_a_pose");
+  detail::checkRigidTransform(hand_b_pose, "hand_b_pose");
   ObjectModel o;
   o.mass = mass;
   o.inertia = inertia;

@@ -113,7 +113,7 @@ void SystemModel::setGravity(const Eigen::Vector3d& g) {
 Eigen::VectorXd SystemModel::neutralConfiguration() const { return pinocchio::neutral(*robot_); }
 
 void SystemModel::setReferenceConfiguration(const Eigen::VectorXd& q) {
-  detail::checkVector(q, nq(), "q_reference", "model.nq");
+  detail::checkVector(q, nq(), "reference_configuration", "model.nq");
   q_reference_ = q;
 }
 

@@ -1,6 +1,7 @@
 #include "bimanual/validation.hpp"
 
 #include "bimanual/errors.hpp"
+#include "bimanual/status.hpp"
 
 #include <pinocchio/algorithm/crba.hpp>
 #include <pinocchio/multibody.hpp>
@@ -69,10 +70,19 @@ void checkLinkInertia(double mass, const Eigen::Vector3d& lever, const Eigen::Ma
                       const std::string& who) {
   if (!(std::isfinite(mass) && mass >= 0))
     throw ModelFileError(who + ": expected a mass finite and >= 0 [kg], got " + detail::fmt(mass));
+  if (mass > kInputBound)
+    throw ModelFileError(who + ": expected a mass <= " + detail::fmt(kInputBound) +
+                         " [kg] (larger values overflow the dynamics), got " + detail::fmt(mass));
   if (!lever.allFinite())
     throw ModelFileError(who + ": expected a finite centre of mass, got a non-finite entry");
+  if (lever.cwiseAbs().maxCoeff() > kInputBound)
+    throw ModelFileError(who + ": expected a centre of mass within " + detail::fmt(kInputBound) +
+                         " m, got " + detail::fmt(lever.cwiseAbs().maxCoeff()));
   if (!I.allFinite())
     throw ModelFileError(who + ": expected a finite rotational inertia, got " + matrixText(I));
+  if (I.cwiseAbs().maxCoeff() > kInputBound)
+    throw ModelFileError(who + ": expected a rotational inertia <= " + detail::fmt(kInputBound) +
+                         " [kg m^2], got " + matrixText(I));
   const double scale = std::max(1.0, I.cwiseAbs().maxCoeff());
   if (asymmetry(I) > 1e-9 * scale)
     throw ModelFileError(who + ": expected a symmetric rotational inertia, got " + matrixText(I));
@@ -81,6 +91,13 @@ void checkLinkInertia(double mass, const Eigen::Vector3d& lever, const Eigen::Ma
     throw ModelFileError(who + ": expected a positive semidefinite rotational inertia, got "
                          "smallest principal moment " + detail::fmt(l[0]) + " of " +
                          matrixText(I));
+  // A rigid body's principal moments satisfy I3 <= I1 + I2 (equality for a flat body). The
+  // tolerance admits the rounding of inertias printed with a few digits.
+  if (l[2] > (l[0] + l[1]) * (1.0 + 1e-6) + 1e-9 * scale)
+    throw ModelFileError(who + ": expected principal moments satisfying the triangle inequality "
+                         "I3 <= I1 + I2 (a rigid body), got I1 = " + detail::fmt(l[0]) +
+                         ", I2 = " + detail::fmt(l[1]) + ", I3 = " + detail::fmt(l[2]) +
+                         " [kg m^2]");
 }
 
 /// A URDF attribute as a number: the whole text, finite or not.
@@ -237,7 +254,20 @@ void validateUrdfInertials(const std::string& xml, const std::string& source) {
     const double ixz = number("inertia.<xmlattr>.ixz", "<inertia ixz>", 0.0);
     const double iyz = number("inertia.<xmlattr>.iyz", "<inertia iyz>", 0.0);
     I << ixx, ixy, ixz, ixy, iyy, iyz, ixz, iyz, izz;
-    checkLinkInertia(mass, Eigen::Vector3d::Zero(), I, who);
+    // <origin xyz="..."> of the centre of mass: three numbers (urdfdom reads "nan" as 0).
+    Eigen::Vector3d lever = Eigen::Vector3d::Zero();
+    if (const auto xyz = inertial->get_optional<std::string>("origin.<xmlattr>.xyz")) {
+      std::istringstream words(*xyz);
+      std::string word;
+      for (int i = 0; words >> word; ++i) {
+        double x = 0.0;
+        if (i > 2 || !parseNumber(word, x) || !std::isfinite(x))
+          throw ModelFileError(who + ": expected three finite numbers for <inertial> <origin "
+                               "xyz>, got '" + *xyz + "'");
+        lever[i] = x;
+      }
+    }
+    checkLinkInertia(mass, lever, I, who);
   }
 }
 

@@ -61,10 +61,11 @@ struct StepReport {
   bool ok() const { return status == Status::Ok; }
 };
 
-/// Inputs above this magnitude are rejected by name (Check::Overflow): the dynamics multiply
-/// two of them (v^2 in the Coriolis terms, M a), and 1e150 * 1e150 = 1e300 still is a double
-/// (DBL_MAX = 1.8e308), while 1e300 * 1e300 is inf.
-inline constexpr double kInputBound = 1e150;
+/// Inputs above this magnitude are rejected by name (Check::Overflow), in the step and in every
+/// model and setting: the dynamics multiply up to three of them (a link's mass times the square
+/// of its length in an inertia, M v^2 in the Coriolis terms), and (1e100)^3 = 1e300 still is a
+/// double (DBL_MAX = 1.8e308). No physical quantity of a robot comes near it in SI units.
+inline constexpr double kInputBound = 1e100;
 
 /// "Ok", "Singular", "InvalidInput", "NonFinite".
 const char* toString(Status status);

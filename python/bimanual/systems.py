@@ -7,7 +7,10 @@ from pathlib import Path
 
 import numpy as np
 
+from bimanual import _core
 from bimanual._core import (
+    ArgumentTypeError,
+    BimanualError,
     InvalidArgumentError,
     ObjectModel,
     PlanarPaperParameters,
@@ -25,19 +28,37 @@ _POSITIVE_PARAMETERS = ("link_mass", "link_inertia_mass", "link_length", "link_w
                         "object_mass", "object_izz")
 
 
-def _check_parameter(name: str, value) -> None:
-    """A PlanarPaperParameters override: real finite numbers (lengths and masses > 0)."""
+#: Largest magnitude of any number of a model or input (the core's kInputBound): products of up
+#: to three of them, such as a mass times a squared length, stay finite.
+INPUT_BOUND = _core.INPUT_BOUND
+
+
+def real_array(name: str, value, shape: tuple | None = None, positive: bool = False) -> np.ndarray:
+    """``value`` as a float64 array of real finite numbers of magnitude <= INPUT_BOUND (and
+    > 0 if ``positive``), of ``shape`` if given; otherwise InvalidArgumentError naming ``name``
+    (ArgumentTypeError for something that is not real numbers)."""
     try:
         x = np.asarray(value)
     except Exception:  # noqa: BLE001 - numpy refuses ragged or odd objects
         x = np.asarray([], dtype=object)
-    if x.dtype.kind not in "biuf" or x.size == 0:
-        raise InvalidArgumentError(f"{name}: expected real numbers, got {value!r}")
+    if x.dtype.kind not in "biuf" or (x.size == 0 and shape is None):
+        raise ArgumentTypeError(f"{name}: expected real numbers, got {value!r}"[:200])
     x = x.astype(float)
+    if shape is not None and x.shape != tuple(shape):
+        raise InvalidArgumentError(f"{name}: expected shape {tuple(shape)}, got {x.shape}")
     if not np.all(np.isfinite(x)):
-        raise InvalidArgumentError(f"{name}: expected finite values, got {value!r}")
-    if name in _POSITIVE_PARAMETERS and not np.all(x > 0):
-        raise InvalidArgumentError(f"{name}: expected positive values, got {value!r}")
+        raise InvalidArgumentError(f"{name}: expected finite values, got {value!r}"[:200])
+    if np.any(np.abs(x) > INPUT_BOUND):
+        raise InvalidArgumentError(f"{name}: expected |x| <= {INPUT_BOUND:g} (larger values "
+                                   f"overflow the dynamics), got {value!r}"[:200])
+    if positive and not np.all(x > 0):
+        raise InvalidArgumentError(f"{name}: expected positive values, got {value!r}"[:200])
+    return x
+
+
+def _check_parameter(name: str, value) -> None:
+    """A PlanarPaperParameters override: real finite numbers (lengths and masses > 0)."""
+    real_array(name, value, positive=name in _POSITIVE_PARAMETERS)
 
 
 def paper_planar_system(variant: str = "paper", **overrides) -> SystemModel:
@@ -61,7 +82,14 @@ def paper_planar_system(variant: str = "paper", **overrides) -> SystemModel:
             raise InvalidArgumentError(f"{name}: unknown parameter; expected one of {fields}")
         _check_parameter(name, value)
         setattr(params, name, value)
-    return paper_planar_system_from(params)
+    if not overrides:
+        return paper_planar_system_from(params)
+    try:
+        return paper_planar_system_from(params)
+    except BimanualError as e:  # the overrides made a system the core refuses: name them
+        given = ", ".join(f"{k}={v!r}" for k, v in overrides.items())
+        raise InvalidArgumentError(f"{', '.join(overrides)}: the system with {given} is "
+                                   f"not valid: {e}"[:600]) from e
 
 
 def example_robot_data_dir() -> Path:
@@ -118,6 +146,8 @@ def baxter_box_system(
     world's orientation; the grasp placements follow from that pose, so the chain closes at q,
     which becomes the reference configuration.
     """
+    mass = float(real_array("mass", mass, shape=(), positive=True))
+    size = real_array("size", size, shape=(3,), positive=True)
     urdf = example_robot_data_dir() / "baxter_description" / "urdf" / "baxter.urdf"
     placeholder = ObjectModel()
     system = SystemModel.from_urdf_file(
@@ -126,7 +156,7 @@ def baxter_box_system(
     )
     if q is None:
         q = configuration_from_names(system, BAXTER_HOLD_POSTURE)
-    q = np.asarray(q, dtype=float)
+    q = real_array("q", q, shape=(system.nq,))
     T_a, T_b = system.hand_poses(q)
     T_o = np.eye(4)
     T_o[:3, 3] = 0.5 * (T_a[:3, 3] + T_b[:3, 3])

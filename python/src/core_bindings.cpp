@@ -296,6 +296,7 @@ of numpy copies keyed by the paper's symbols (world-aligned frames, linear part 
 
 NB_MODULE(_core, m) {
   m.doc() = "Compiled core of bimanual: analytic closed-chain inverse dynamics ([Shahbazi]).";
+  m.attr("INPUT_BOUND") = kInputBound;  // largest magnitude of any input (status.hpp)
 
   // --- exceptions --------------------------------------------------------------------------------
   g_error = newException(m, "BimanualError", PyTuple_Pack(1, PyExc_Exception),
@@ -459,8 +460,8 @@ NB_MODULE(_core, m) {
                 objectArg<ObjectModel>(object, "object", kObjectWhat),
                 stringListArg(locked, "locked_joints"), q_lock);
           },
-          "path"_a, "frame_a"_a, "frame_b"_a, "task_space"_a, "object"_a,
-          "locked_joints"_a = nb::list(), "q_locked"_a = nb::none(),
+          "path"_a.none(), "frame_a"_a.none(), "frame_b"_a.none(), "task_space"_a.none(), "object"_a.none(),
+          "locked_joints"_a.none() = nb::list(), "q_locked"_a = nb::none(),
                   "Load the robot from a URDF file; locked_joints are fixed at q_locked "
                   "(neutral if empty).")
       .def_static(
@@ -478,8 +479,8 @@ NB_MODULE(_core, m) {
                 objectArg<ObjectModel>(object, "object", kObjectWhat),
                 stringListArg(locked, "locked_joints"), q_lock);
           },
-          "xml"_a, "frame_a"_a, "frame_b"_a, "task_space"_a, "object"_a,
-          "locked_joints"_a = nb::list(), "q_locked"_a = nb::none(),
+          "xml"_a.none(), "frame_a"_a.none(), "frame_b"_a.none(), "task_space"_a.none(), "object"_a.none(),
+          "locked_joints"_a.none() = nb::list(), "q_locked"_a = nb::none(),
                   "As from_urdf_file, from the URDF's XML text.")
       .def_static(
           "from_serialized_robot",
@@ -490,8 +491,8 @@ NB_MODULE(_core, m) {
                 stringArg(frame_b, "frame_b"), taskSpaceArg(space),
                 objectArg<ObjectModel>(object, "object", kObjectWhat));
           },
-          "archive"_a,
-                  "frame_a"_a, "frame_b"_a, "task_space"_a, "object"_a,
+          "archive"_a.none(),
+                  "frame_a"_a.none(), "frame_b"_a.none(), "task_space"_a.none(), "object"_a.none(),
                   "From pinocchio.Model.saveToString() (see bimanual.from_pinocchio).")
       .def("serialized_robot", &SystemModel::serializedRobot,
            "The robot model as a Boost text archive: pinocchio.Model().loadFromString(s).")
@@ -509,7 +510,7 @@ NB_MODULE(_core, m) {
           [](SystemModel& s, nb::handle o) {
             s.setObject(objectArg<ObjectModel>(o, "object", kObjectWhat));
           },
-          "the ObjectModel (a copy)")
+          nb::for_setter(nb::arg("value").none()), "the ObjectModel (a copy)")
       .def_prop_rw("damping", &SystemModel::damping,
                    [](SystemModel& s, ArrayLike d) { s.setDamping(vectorArg(d, "damping", s.nv())); },
                    "(nv) viscous joint damping, h includes diag(d) v [N m s/rad]")
@@ -600,7 +601,7 @@ NB_MODULE(_core, m) {
         return paperPlanarSystem(objectArg<PlanarPaperParameters>(
             parameters, "parameters", "a bimanual.PlanarPaperParameters"));
       },
-      "parameters"_a,
+      "parameters"_a.none(),
         "The planar system of [Shahbazi] section IV from PlanarPaperParameters.");
 
   // --- reference and settings --------------------------------------------------------------------
@@ -674,7 +675,7 @@ NB_MODULE(_core, m) {
             s.rank_tolerance = numberArg(rank_tolerance, "rank_tolerance");
             new (self) Controller(system, s);
           },
-          "system"_a, nb::kw_only(), "cost"_a = CostKind::Torque, "W_tau"_a = nb::none(),
+          "system"_a.none(), nb::kw_only(), "cost"_a.none() = CostKind::Torque, "W_tau"_a = nb::none(),
           "b_tau"_a = nb::none(), "W_lambda"_a = nb::none(), "kp"_a = 100.0, "kd"_a = 20.0,
           "posture_kp"_a = 0.0, "posture_kd"_a = 0.0, "q_posture"_a = nb::none(),
           "rank_tolerance"_a = 1e-9,
@@ -761,7 +762,7 @@ NB_MODULE(_core, m) {
                               objectArg<ObjectReference>(r, "reference",
                                                          "a bimanual.ObjectReference")));
           },
-          "q"_a, "v"_a, "reference"_a, "step() with an ObjectReference.")
+          "q"_a, "v"_a, "reference"_a.none(), "step() with an ObjectReference.")
       .def_prop_ro("tau", [](const Controller& c) { return Vec(c.tau()); }, "(nu) eq. (10)")
       .def_prop_ro("a_des", [](const Controller& c) { return Vec(c.aDes()); }, "(nv) eq. (21)")
       .def_prop_ro("lambda_c", [](const Controller& c) { return Vec(c.lambda()); },
@@ -814,7 +815,7 @@ NB_MODULE(_core, m) {
             s.controller.rank_tolerance = numberArg(rank_tolerance, "rank_tolerance");
             new (self) ModelFreeController(rough_system, s);
           },
-          "rough_system"_a, nb::kw_only(), "delay_steps"_a = 1, "W_tau"_a = nb::none(),
+          "rough_system"_a.none(), nb::kw_only(), "delay_steps"_a = 1, "W_tau"_a = nb::none(),
           "kp"_a = 100.0, "kd"_a = 20.0, "rank_tolerance"_a = 1e-9,
           "initial_estimate"_a.none() = "zero",
           "rough_system carries the rough object (rough_object_midway). The delay L is "
@@ -878,7 +879,7 @@ NB_MODULE(_core, m) {
         const Eigen::Vector3d d =
             vector3Arg(inertia_diagonal, "inertia_diagonal", "principal moments [kg m^2]");
         // Principal moments of a body: positive, each at most the sum of the other two.
-        if (!(d.minCoeff() > 0) || !(d[0] <= d[1] + d[2] && d[1] <= d[0] + d[2] &&
+        if (!(d.minCoeff() > 1e-12 * std::max(1.0, d.maxCoeff())) || !(d[0] <= d[1] + d[2] && d[1] <= d[0] + d[2] &&
                                      d[2] <= d[0] + d[1]))
           throw InvalidArgument(
               "inertia_diagonal: expected principal moments > 0, each at most the sum of the "
@@ -886,7 +887,7 @@ NB_MODULE(_core, m) {
               ", " + detail::fmt(d[2]) + ")");
         return roughObjectMidway(system, q, numberArg(mass, "mass"), d, R);
       },
-      "system"_a, "q"_a, "mass"_a, "inertia_diagonal"_a, "rotation"_a = nb::none(),
+      "system"_a.none(), "q"_a, "mass"_a, "inertia_diagonal"_a, "rotation"_a = nb::none(),
         "Rough object for the model-free controller: CoM midway between the grasp points at q.");
 
   // --- reference implementations (tests, inspection) --------------------------------------------
@@ -906,7 +907,12 @@ NB_MODULE(_core, m) {
         checkNonEmpty(J_g, "J_g");
         detail::checkMatrix(J_g, J_g.rows(), J_g.cols(), "J_g");
         checkSquareSpd(M_hat, J_g.cols(), "M_hat");
-        return projectorDynamicallyConsistent(J_g, M_hat);
+        Mat P = projectorDynamicallyConsistent(J_g, M_hat);
+        if (!P.allFinite())
+          throw SingularConfiguration(
+              "J_g: expected full row rank (J_g M_hat^-1 J_g^T invertible), got a projector with "
+              "non-finite entries: J_g is rank deficient");
+        return P;
       },
       "J_g"_a, "M_hat"_a,
       "P_M = I - J_g^T (J_g M_hat^-1 J_g^T)^-1 J_g M_hat^-1 (footnote of section III-A).");
@@ -943,7 +949,7 @@ NB_MODULE(_core, m) {
       "P"_a, "S"_a, "M_hat"_a, "h_hat"_a, "a"_a, "W"_a, "tau0"_a,
       "Eq. (10) for any projector P through the reference weighted inverse.");
   // --- equations as functions -------------------------------------------------------------------
-  m.def("grasp_matrix", &graspMatrixOf, "task_space"_a, "p_oa"_a, "p_ob"_a,
+  m.def("grasp_matrix", &graspMatrixOf, "task_space"_a.none(), "p_oa"_a, "p_ob"_a,
         "Grasp matrix G_o = [G_oa; G_ob] (2k, k) of [Shahbazi] eq. (3), v_i = G_oi v_o, from the "
         "lever arms p_oa = p_o - p_a and p_ob = p_o - p_b (the object's CoM relative to each grasp "
         "point, world axes [m], array-likes of shape (3,)). Planar (k = 3): G_oi = [[1, 0, p_y], "

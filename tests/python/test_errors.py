@@ -111,7 +111,7 @@ def test_other_sizes(paper, ctrl):
         bimanual.Controller(paper, q_posture=np.zeros(3))
     with invalid(r"^damping: expected a vector of size 6 .*got size 5$"):
         paper.damping = np.zeros(5)
-    with invalid(r"^q_reference: expected a vector of size 6 .*got size 5$"):
+    with invalid(r"^reference_configuration: expected a vector of size 6 .*got size 5$"):
         paper.reference_configuration = np.zeros(5)
     with invalid(r"^S: expected an actuation matrix with nv = 6 columns, got 5x5$"):
         paper.actuation = np.eye(5)

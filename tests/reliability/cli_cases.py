@@ -135,8 +135,9 @@ def _outputs() -> Iterator[Case]:
         yield cli("output path", ["simulate", PLANAR, "--short", "--no-video", "--out", out], False, ("out",),
                   files=files)
         yield cli("output path", ["reproduce", "--fast", "--out", out], False, ("out",), files=files)
-        yield cli("output path", [*BENCH, "--json", out + "/bench.json" if "a_file" in out else out], False,
-                  ("json",), files=files)
+        # /dev/null is a place a JSON file may be thrown away: either
+        yield cli("output path", [*BENCH, "--json", out + "/bench.json" if "a_file" in out else out],
+                  None if out == "/dev/null" else False, ("json",), files=files)
     yield cli("output path", ["simulate", PLANAR, "--short", "--no-video", "--out", ""], None, ("out",))
 
 

@@ -109,12 +109,13 @@ def _urdf() -> Iterator[Case]:
 
     def from_file(content, name="robot.urdf", folder=False):
         with tempfile.TemporaryDirectory() as d:
-            path = Path(d) / name
+            path = Path(d) / name.replace("\0", "")
             if folder:
                 path.mkdir()
             elif content is not None:
                 path.write_bytes(content)
-            s = SystemModel.from_urdf_file(str(path), *frames, TaskSpace.SPATIAL, ObjectModel(),
+            given = str(path) if "\0" not in name else str(Path(d) / name)  # a path with NUL
+            s = SystemModel.from_urdf_file(given, *frames, TaskSpace.SPATIAL, ObjectModel(),
                                            list(BAXTER_LOCKED_JOINTS))
             return use_baxter(s)
 
@@ -160,7 +161,7 @@ def _urdf() -> Iterator[Case]:
 
     neutral = pin.neutral(pin.buildModelFromXML(xml))
     yield from combine(target, "from_urdf_string(baxter.urdf)", with_q_locked, {}, "q_locked",
-                       array_variants(neutral, huge=False))
+                       array_variants(neutral, huge=False, optional=True))
 
 
 def _archives(rng: np.random.Generator) -> Iterator[Case]:
@@ -191,8 +192,10 @@ def _archives(rng: np.random.Generator) -> Iterator[Case]:
         new = {"+1": lambda t: str(int(t) + 1), "negated": lambda t: t[1:] if t.startswith("-") else "-" + t
                }.get(edit, lambda t: edit)(old)
         text = " ".join(tokens[:i] + [new] + tokens[i + 1:])
+        # A changed number may leave a consistent model that is singular at the reference
+        # configuration: rejected by the step's rank test, which says so.
         yield Case("corrupted archive", target, f"from_serialized_robot(token {i}: {old} -> {new})", None,
-                   ("robot", "archive"), run=lambda text=text: load(text))
+                   ("robot", "archive", "singular"), run=lambda text=text: load(text))
     for cut in sorted(rng.integers(1, len(archive), size=10).tolist()):
         yield Case("corrupted archive", target, f"from_serialized_robot(truncated at character {cut})",
                    None, ("robot", "archive"), run=lambda cut=cut: load(archive[:cut]))

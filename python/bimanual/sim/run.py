@@ -126,6 +126,13 @@ def divergence_hint(setup: Setup) -> str:
     if c.kp * T * T > 1.0 or c.kd * T > 2.0:
         return (f"likely the object PD gains are too high for the control rate (k_p T^2 = "
                 f"{c.kp * T * T:.3g}, k_d T = {c.kd * T:.3g} with T = {T:g} s; keep them below 1 and 2)")
+    h = setup.plant.step_s
+    if setup.plant.type == "pinocchio":
+        b = setup.plant.pinocchio
+        if b.baumgarte_kp * h * h > 1.0 or b.baumgarte_kd * h > 2.0:
+            return (f"likely the plant's Baumgarte gains are too high for its step "
+                    f"(baumgarte_kp h^2 = {b.baumgarte_kp * h * h:.3g}, baumgarte_kd h = "
+                    f"{b.baumgarte_kd * h:.3g} with h = {h:g} s; keep them below 1 and 2)")
     if setup.plant.type == "mujoco":
         m = setup.plant.mujoco
         return (f"likely MuJoCo's welds are too stiff or underdamped for the step (solref = "

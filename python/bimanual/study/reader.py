@@ -27,6 +27,7 @@ except ModuleNotFoundError:  # Python 3.9, 3.10: the same parser as a package
     import tomli as tomllib  # type: ignore  # noqa: F401
 
 from bimanual._core import InvalidArgumentError
+from bimanual.systems import INPUT_BOUND
 from bimanual.sim.settings import setting
 
 # A number's range: (">", bound) or (">=", bound); no range = any finite number.
@@ -184,6 +185,11 @@ class _Mismatch(Exception):
     pass
 
 
+class _TooLarge(_Mismatch):
+    """A finite number above INPUT_BOUND: no physical setting is that large, and the dynamics
+    would overflow."""
+
+
 def _convert(hint, value, domain, default, meta):
     """``value`` as the field's type, or _Mismatch."""
     hint = unoptional(hint)
@@ -202,6 +208,8 @@ def _convert(hint, value, domain, default, meta):
             raise _Mismatch from None
         if not math.isfinite(x) or not _in_domain(x, domain):
             raise _Mismatch
+        if abs(x) > INPUT_BOUND:
+            raise _TooLarge
         return int(value) if hint is int else x
     if hint is str:
         choices = (meta or {}).get("choices")
@@ -260,6 +268,9 @@ def read_value(owner: type, f: dataclasses.Field, hint, value, path: tuple, src:
     domain, default = domain_of(owner, f, src.domains), default_of(f)
     try:
         out = _convert(hint, value, domain, default, f.metadata)
+    except _TooLarge:
+        raise src.error(path, f"expected numbers of magnitude <= {INPUT_BOUND:g} (larger values "
+                              f"overflow the dynamics), got {show(value)}") from None
     except _Mismatch:
         raise src.error(path, f"expected {expected(hint, domain, default, f.metadata)}, "
                               f"got {show(value)}") from None
