@@ -74,6 +74,10 @@ std::string probeInChild(const std::string& archive, const std::string& frame_a,
   const pid_t pid = fork();
   if (pid < 0) return "";  // cannot fork: rely on the checks in this process
   if (pid == 0) {
+    // The default action for the signals of a crash: a handler inherited from the caller (e.g.
+    // Python's faulthandler) would print its report for a crash that is expected here and
+    // reported by the parent as an error.
+    for (int sig : {SIGSEGV, SIGBUS, SIGFPE, SIGILL, SIGABRT}) std::signal(sig, SIG_DFL);
     int code = 0;
     try {
       readAndExercise(archive, frame_a, frame_b, space, object);

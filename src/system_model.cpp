@@ -16,6 +16,12 @@ namespace {
 pinocchio::FrameIndex findFrame(const pinocchio::Model& model, const std::string& name,
                                 const char* argument) {
   if (!model.existFrame(name)) {
+    for (const auto& f : model.frames)
+      if (f.name == name)  // there, but of no known type: the model is inconsistent
+        throw ModelFileError(std::string("robot: ") + argument + " '" + name +
+                             "' has frame type " + std::to_string(static_cast<int>(f.type)) +
+                             ", not a joint, body, fixed-joint, operational or sensor frame "
+                             "(an inconsistent model or archive)");
     std::ostringstream msg;
     msg << argument << ": unknown frame '" << name << "'; the model's frames are:";
     for (const auto& f : model.frames) msg << " " << f.name;

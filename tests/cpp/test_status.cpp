@@ -92,9 +92,9 @@ TEST(Status, InvalidInputIsReportedByName) {
   EXPECT_EQ(r.index, 4);
   EXPECT_EQ(r.value, 1e300);
   EXPECT_EQ(r.bound, kInputBound);
-  expectMatches(describe(r), R"(^v: expected \|x\| <= 1e\+150 .*got 1e\+300 at index 4$)");
+  expectMatches(describe(r), R"(^v: expected \|x\| <= 1e\+100 .*got 1e\+300 at index 4$)");
   EXPECT_THROW(ctl.step(sc.q, v, sc.reference), InvalidArgument);
-  v[4] = -2e150;
+  v[4] = -2e100;
   EXPECT_EQ(ctl.tryStep(sc.q, v, sc.reference), Status::InvalidInput);
 
   // Sizes.

@@ -243,6 +243,10 @@ def combine(target: str, name: str, fn: Callable, valid: dict, mutate: str,
     returns (fn may raise WrongAnswer)."""
     expect = tuple(expect) or (mutate,)
     shape_expect = tuple(shape_expect) or expect
+    variants = list(variants)
+    import generated_cases  # the sites that hypothesis draws inputs for
+
+    generated_cases.record(target, name, fn, valid, mutate, variants, expect, shape_expect)
     for category, label, value, ok in variants:
         kw = dict(valid)
         kw[mutate] = value

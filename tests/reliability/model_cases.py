@@ -164,6 +164,16 @@ def _urdf() -> Iterator[Case]:
                        array_variants(neutral, huge=False, optional=True))
 
 
+def load_archive(s: SystemModel, text: str):
+    """A system from the archive ``text`` with the frames, object, gravity and reference
+    configuration of ``s``, then one step at the reference."""
+    system = SystemModel.from_serialized_robot(text, s.frame_a, s.frame_b, s.task_space, s.object)
+    system.gravity = np.asarray(s.gravity)
+    if system.nq == s.nq:
+        system.reference_configuration = np.asarray(s.reference_configuration)
+    return fx.step_at_reference(system)
+
+
 def _archives(rng: np.random.Generator) -> Iterator[Case]:
     """The paper system's Pinocchio text archive with one number changed (structure integers and
     numbers chosen by the seed), truncated, or replaced."""
@@ -173,11 +183,7 @@ def _archives(rng: np.random.Generator) -> Iterator[Case]:
     tokens = archive.split(" ")
 
     def load(text):
-        system = SystemModel.from_serialized_robot(text, s.frame_a, s.frame_b, s.task_space, s.object)
-        system.gravity = np.asarray(s.gravity)
-        if system.nq == s.nq:
-            system.reference_configuration = np.asarray(s.reference_configuration)
-        return fx.step_at_reference(system)
+        return load_archive(s, text)
 
     yield Case("control", target, "from_serialized_robot(paper archive)", True, run=lambda: load(archive))
     ints = [i for i, t in enumerate(tokens) if re.fullmatch(r"-?\d+", t)]

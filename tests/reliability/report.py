@@ -88,8 +88,9 @@ def versions() -> Dict[str, str]:
             "platform": f"{platform.system()} {platform.machine()}"}
 
 
-def markdown(results: Sequence[Result], command: str, seed: int, jobs: int, seconds: float) -> str:
-    """The text of docs/reliability.md."""
+def markdown(results: Sequence[Result], command: str, seed: int, jobs: int, seconds: float,
+             drawn_ids=frozenset()) -> str:
+    """The text of docs/reliability.md; ``drawn_ids``: the cases drawn by hypothesis."""
     today = datetime.date.today().isoformat()
     bad = [r for r in results if r.outcome != "ok"]
     out = ["# Reliability: bad, extreme and valid inputs to every public entry point", "",
@@ -106,6 +107,15 @@ def markdown(results: Sequence[Result], command: str, seed: int, jobs: int, seco
     out += [f"| {k} | {v} |" for k, v in info.items()]
     out += ["", "## Outcomes by kind of input", ""] + table_lines(results, "category", CATEGORIES)
     out += ["", "## Outcomes by entry point", ""] + table_lines(results, "target")
+    drawn = [r for r in results if r.id in drawn_ids]
+    if drawn:
+        out += ["", "## Of them, inputs drawn by hypothesis", "",
+                f"{len(drawn)} cases (`tests/reliability/generated_cases.py`): for the same "
+                f"arguments, hypothesis draws the bad value (NaN or a huge number at any index, any "
+                f"shape, dtype or Python object), any key and TOML value of a scenario, any token "
+                f"of an archive, any text for a flag. The same seeded strategies run in "
+                f"`tests/python/test_generated_inputs.py`.", ""]
+        out += table_lines(drawn, "category", CATEGORIES)
     out += ["", "## What the outcomes mean", ""]
     out += [f"- `{o}`: {DEFINITIONS[o]}." for o in OUTCOMES]
     out += ["", f"## Failing cases by kind of input (the first {FAILURES_PER_CATEGORY} of each)", ""]

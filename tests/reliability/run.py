@@ -42,6 +42,9 @@ def parse(argv=None) -> argparse.Namespace:
     which.add_argument("--all", action="store_true", help="every generated case (the default)")
     which.add_argument("--subset", type=int, metavar="N",
                        help="N cases chosen by the seed, proportionally to each category")
+    p.add_argument("--generated", type=int, default=0, metavar="N",
+                   help="also run N inputs drawn by hypothesis (generated_cases.py); not in the "
+                        "baseline, whose ids must not depend on the hypothesis version")
     p.add_argument("--seed", type=int, default=None,
                    help="seed of the generated inputs and of the subset (default: the baseline's, else 0)")
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes at once")
@@ -69,6 +72,8 @@ def command_line(args: argparse.Namespace, seed: int) -> str:
     """The command, as it would be typed from the repository's root (no machine paths)."""
     parts = ["python tests/reliability/run.py", f"--subset {args.subset}" if args.subset else "--all",
              f"--seed {seed}", f"--jobs {args.jobs}"]
+    if args.generated:
+        parts.append(f"--generated {args.generated}")
     if args.match:
         parts.append(f"--match {args.match!r}")
     if args.write:
@@ -88,14 +93,23 @@ def main(argv=None) -> int:
         selected = [c for c in selected if args.match in c.call]
     if args.ids:
         selected = [c for c in selected if c.id in set(args.ids)]
+    drawn = []
+    if args.generated:
+        import generated_cases
+
+        drawn = generated_cases.draw_cases(args.generated, seed)
+        if args.match:
+            drawn = [c for c in drawn if args.match in c.call]
     known = baseline["outcomes"] if baseline else {}
     skipped = [c for c in selected if known.get(c.id) in args.skip_baseline]
     selected = [c for c in selected if known.get(c.id) not in args.skip_baseline]
+    selected += [c for c in drawn if c.id not in {s.id for s in selected}]
     if args.list:
         for c in selected:
             print(f"{c.id} [{c.category}] {c.call}  valid={c.valid} expect={list(c.expect)}")
         return 0
-    print(f"{len(selected)} of {len(all_cases)} cases (seed {seed}), {args.jobs} jobs"
+    print(f"{len(selected) - len(drawn)} of {len(all_cases)} cases (seed {seed})"
+          + (f" and {len(drawn)} drawn by hypothesis" if drawn else "") + f", {args.jobs} jobs"
           + (f"; skipped {len(skipped)} whose baseline is {'/'.join(args.skip_baseline)}" if skipped else ""),
           flush=True)
 
@@ -120,17 +134,19 @@ def main(argv=None) -> int:
     print(f"\n{len(results)} cases in {seconds:.0f} s")
     worse = []
     if baseline:
-        diff = report.compare(results, known)
+        drawn_ids = {c.id for c in drawn}
+        diff = report.compare([r for r in results if r.id not in drawn_ids], known)
         worse = diff["worse"]
         print(report.comparison_text(diff))
     if args.json:
         args.json.write_text(json.dumps([runner.as_dict(r) for r in results], indent=1) + "\n")
     if args.write:
-        args.write.write_text(report.markdown(results, command_line(args, seed), seed, args.jobs, seconds))
+        args.write.write_text(report.markdown(results, command_line(args, seed), seed, args.jobs, seconds,
+                                             frozenset(c.id for c in drawn)))
         print(f"wrote {args.write}")
     if args.update_baseline:
         merged = dict(known)
-        for r in results:
+        for r in (r for r in results if r.id not in {c.id for c in drawn}):
             old = merged.get(r.id)
             keep = args.keep_worst and old is not None and runner.SEVERITY[old] > runner.SEVERITY[r.outcome]
             merged[r.id] = old if keep else r.outcome

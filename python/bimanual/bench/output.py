@@ -92,7 +92,39 @@ def format_table(doc: dict) -> str:
     if tsid:
         lines.append("tsid_python solves a comparable-size problem (both hands as rigid contacts "
                      "with the world, no object), not the same one: its tau is not compared.")
+    lines += terms_lines(doc.get("terms_algorithms"))
     return "\n".join(lines)
+
+
+def terms_lines(terms: dict | None) -> list:
+    """The table of Pinocchio's ways to compute M, h, J, Jdot v (bimanual_terms_bench): which one
+    the library uses, and how much each costs."""
+    if not terms:
+        return []
+    lines = ["", f"Pinocchio terms (M, h, J_a, J_b, Jdot v) by algorithm, {terms['states']} states "
+                 f"x {terms['repeats']} repeats; the library uses {terms['used']}:", ""]
+    head = ("robot", "algorithm", "median us", "p90", f"x {terms['reference']}", "max diff",
+            "allocs", "")
+    table = [head]
+    for sysinfo in terms["systems"]:
+        if sysinfo.get("skipped"):
+            table.append((sysinfo["name"], "skipped: " + sysinfo["skipped"], "", "", "", "", "", ""))
+            continue
+        for r in sysinfo["rows"]:
+            table.append((sysinfo["name"], r["algorithm"], _fmt(r["median_us"], 2), _fmt(r["p90_us"], 2),
+                          _ratio(r["speedup_vs_reference"]), f"{r['max_scaled_diff']:.1e}",
+                          f"{r['allocations']:g}", "<- used" if r["used"] else ""))
+    widths = [max(len(row[i]) for row in table) for i in range(len(head))]
+    for j, row in enumerate(table):
+        lines.append("  ".join(c.ljust(widths[i]) if i < 2 else c.rjust(widths[i])
+                               for i, c in enumerate(row)).rstrip())
+        if j == 0:
+            lines.append("  ".join("-" * wd for wd in widths))
+    for sysinfo in terms["systems"]:
+        if not sysinfo.get("skipped") and sysinfo.get("fastest") != terms["used"]:
+            lines.append(f"{sysinfo['name']}: the fastest here is {sysinfo['fastest']}, not the "
+                         f"library's {terms['used']} (within the timing noise, or a change to make)")
+    return lines
 
 
 README_METHODS = {

@@ -287,6 +287,27 @@ def _scaling_rows(binary: Path, folder: Path, fast: bool, states: int, repeats: 
     return rows
 
 
+TERMS_SYSTEMS = ("planar", "baxter", "talos")  #: the systems bimanual_terms_bench knows
+
+
+def run_terms_binary(binary: Path, robots: list[str], folder: Path, repeats: int) -> dict | None:
+    """Times Pinocchio's ways to compute the terms (bimanual_terms_bench, next to the step's
+    binary) on the robots it knows; None when it is not there or there is none to time."""
+    terms = binary.with_name("bimanual_terms_bench")
+    systems = [r for r in robots if r in TERMS_SYSTEMS]
+    if not systems or not (terms.is_file() and os.access(terms, os.X_OK)):
+        return None
+    out = folder / "terms.json"
+    from bimanual import example_robot_data_dir
+
+    cmd = [str(terms), "--robots", str(example_robot_data_dir()), "--systems", ",".join(systems),
+           "--repeats", str(max(5, 5 * repeats)), "--json", str(out)]
+    r = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    if r.returncode != 0:
+        raise RuntimeError(f"bimanual_terms_bench failed ({r.returncode}): {r.stderr.strip()}")
+    return json.loads(out.read_text())
+
+
 def run_benchmark(robots=ROBOTS, n_states: int = 300, repeats: int = 10, scaling: bool = True,
                   scaling_states: int = 60, scaling_repeats: int = 5, use_cpp: bool = True,
                   binary: str | None = None, tsid_python: str | None = None,
@@ -327,6 +348,7 @@ def run_benchmark(robots=ROBOTS, n_states: int = 300, repeats: int = 10, scaling
             log(f"bench: {name} done in {time.perf_counter() - t0:.1f} s "
                 f"({len(out.rows) - start} rows)")
         _finish_rows(out.rows, out.taus, out.reference_taus)
+        terms = run_terms_binary(bin_path, robots, folder, repeats) if bin_path else None
         if scaling and bin_path is not None:
             t0 = time.perf_counter()
             scaling_rows = _scaling_rows(bin_path, folder, fast, scaling_states, scaling_repeats)
@@ -361,6 +383,7 @@ def run_benchmark(robots=ROBOTS, n_states: int = 300, repeats: int = 10, scaling
             "cpp_build_s": 0.0,  # kept for the schema: the binary ships with the package
         },
         "rows": out.rows,
+        "terms_algorithms": terms,
         "scaling": scaling_rows,
         "skipped": out.skipped,
     }

@@ -251,14 +251,14 @@ def make_workload(name: str, n_states: int, seed: int = 0) -> Workload:
         low = 6 if spatial else 3  # eq. (21) needs nv >= 2k
         if not tail.isdigit() or not low <= int(tail) <= MAX_CHAIN_LINKS:
             raise InvalidArgumentError(
-                f"robot {name!r}: expected {name.rsplit('_', 1)[0]}_<links> with {low} <= links <= "
+                f"--robots {name!r}: expected {name.rsplit('_', 1)[0]}_<links> with {low} <= links <= "
                 f"{MAX_CHAIN_LINKS} (eq. (21) needs nv >= 2k), got {tail!r}")
         links = int(tail)
         system = chain_system(links, spatial, seed)
         desc = f"two {'spatial' if spatial else 'planar'} serial arms of {links} links"
     else:
         raise InvalidArgumentError(
-            f"robot: expected one of {ROBOTS} or planar_chain_<n> / spatial_chain_<n>, got {name!r}")
+            f"--robots: expected one of {ROBOTS} or planar_chain_<n> / spatial_chain_<n>, got {name!r}")
     states, closure_max, jgv_max = closed_chain_states(system, n_states, seed)
     return Workload(name, system, states, desc, urdf, locked, closure_max, jgv_max)
 
