@@ -85,11 +85,25 @@ def paper_planar_system(variant: str = "paper", **overrides) -> SystemModel:
     if not overrides:
         return paper_planar_system_from(params)
     try:
-        return paper_planar_system_from(params)
+        system = paper_planar_system_from(params)
+        _check_regular_at_reference(system)
+        return system
     except BimanualError as e:  # the overrides made a system the core refuses: name them
         given = ", ".join(f"{k}={v!r}" for k, v in overrides.items())
         raise InvalidArgumentError(f"{', '.join(overrides)}: the system with {given} is "
                                    f"not valid: {e}"[:600]) from e
+
+
+def _check_regular_at_reference(system: SystemModel) -> None:
+    """One step at rest at the reference configuration (q0): raises SingularConfigurationError
+    where the method is undefined there (e.g. a link of zero length)."""
+    from bimanual._core import Controller
+
+    c = Controller(system)
+    q, v = system.reference_configuration, np.zeros(system.nv)
+    c.compute_terms(q, v)
+    z = np.zeros(system.k)
+    c.step(q, v, c.terms()["z_o"], z, z)
 
 
 def example_robot_data_dir() -> Path:
@@ -163,7 +177,11 @@ def baxter_box_system(
     import pinocchio
 
     inertia = pinocchio.Inertia.FromBox(float(mass), *(float(x) for x in size)).inertia
-    system.object = ObjectModel.from_poses(mass, inertia, T_o, T_a, T_b)
+    try:
+        system.object = ObjectModel.from_poses(mass, inertia, T_o, T_a, T_b)
+    except InvalidArgumentError as e:  # e.g. a box too light or too thin for a positive inertia
+        raise InvalidArgumentError(f"mass, size: a box of {mass:g} kg and {tuple(size)} m is not "
+                                   f"a valid object: {e}") from e
     system.reference_configuration = q
     return system
 

@@ -61,7 +61,8 @@ def _urdf() -> Iterator[Case]:
     def from_string(xml, frame_a=frames[0], frame_b=frames[1], task_space=TaskSpace.SPATIAL,
                     object=None, locked_joints=BAXTER_LOCKED_JOINTS):
         s = SystemModel.from_urdf_string(xml, frame_a, frame_b, task_space,
-                                         ObjectModel() if object is None else object, list(locked_joints))
+                                         ObjectModel() if object is None else object,
+                                         list(locked_joints) if isinstance(locked_joints, tuple) else locked_joints)
         return use_baxter(s) if object is None else fx.step_at_reference(s)
 
     yield Case("control", target, "from_urdf_string(baxter.urdf)", True, run=lambda: from_string(xml))
