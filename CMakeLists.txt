@@ -43,6 +43,7 @@ set(BIMANUAL_SOURCES
   src/costs.cpp
   src/force_decomposition.cpp
   src/object_task.cpp
+  src/structured_route.cpp
   src/controller.cpp
   src/time_delay_estimation.cpp
   src/paper_planar_system.cpp

@@ -23,7 +23,8 @@ Workspace::Workspace(const SystemModel& s)
       inverse_dynamics(s.nv(), s.k(), s.nu()),
       contact(s.nv(), s.k()),
       split(s.k()),
-      tau0(Eigen::VectorXd::Zero(s.nu())) {}
+      tau0(Eigen::VectorXd::Zero(s.nu())),
+      structured(s.nv(), s.k()) {}
 
 namespace {
 ControllerSettings completeSettings(const SystemModel& s, ControllerSettings c) {
@@ -76,6 +77,11 @@ Controller::Controller(const SystemModel& system, const ControllerSettings& sett
       closure_(Eigen::VectorXd::Zero(system_->k())) {
   ws_.inverse_dynamics.W_llt.compute(settings_.W_tau);
   ws_.tau0 = -settings_.b_tau;
+  // The structured route needs S square and invertible (tested once, here); otherwise the paper's.
+  if (settings_.route == Route::Structured &&
+      makeStructuredSetup(system_->actuation(), settings_.W_tau, ws_.tau0, settings_.W_lambda,
+                          system_->k(), settings_.rank_tolerance, structured_setup_))
+    active_route_ = Route::Structured;
 }
 
 bool Controller::checkState(const Eigen::Ref<const Eigen::VectorXd>& q,
@@ -101,7 +107,7 @@ void Controller::checkReference(const ObjectReference& reference) const {
 
 void Controller::robotTerms(const Eigen::Ref<const Eigen::VectorXd>& q,
                             const Eigen::Ref<const Eigen::VectorXd>& v) {
-  robot_terms_ready_ = terms_ready_ = false;
+  robot_terms_ready_ = terms_ready_ = grasp_ready_ = inspection_ready_ = false;
   q_ = q;
   v_ = v;
   bimanual::computeRobotTerms(*system_, ws_.robot, q, v);
@@ -117,20 +123,38 @@ void Controller::computeRobotTerms(const Eigen::Ref<const Eigen::VectorXd>& q,
 
 bool Controller::termsFromRobotTerms(StepReport& r) {
   const SystemModel& s = *system_;
-  terms_ready_ = false;
+  terms_ready_ = inspection_ready_ = false;
   computeGraspMap(s, ws_.robot, ws_.grasp);
   computeGraspJacobian(s, ws_.robot, ws_.grasp, ws_.grasp_jacobian);
-  computeCombinedDynamics(s, ws_.robot, ws_.grasp, ws_.grasp_jacobian, ws_.dynamics);
-  Projector& p = ws_.projector;
-  const bool ok = tryComputeProjector(ws_.grasp_jacobian.J_g, settings_.rank_tolerance, p);
-  r.pivot = p.min_abs_diag_R;
+  grasp_ready_ = true;
+  int rank = 0;
+  double pivot = 0;
+  bool ok = false;
+  if (structured()) {
+    // M_o, h_o of eq. (2) only: M_hat and h_hat are never formed (structured_route.hpp). The QR
+    // of K^T = [J_g; J_ob]^T holds J_g's (eq. 11) in its first k columns.
+    objectDynamics(s, s.object(), ws_.grasp.R_o, ws_.grasp.v_o, ws_.dynamics.M_o,
+                   ws_.dynamics.h_o);
+    StructuredRoute& sr = ws_.structured;
+    ok = factorTaskMatrix(ws_.grasp_jacobian.J_g, ws_.grasp_jacobian.J_ob,
+                          settings_.rank_tolerance, sr);
+    rank = sr.Jg_rank;
+    pivot = sr.Jg_min_abs_diag_R;
+  } else {
+    computeCombinedDynamics(s, ws_.robot, ws_.grasp, ws_.grasp_jacobian, ws_.dynamics);
+    Projector& p = ws_.projector;
+    ok = tryComputeProjector(ws_.grasp_jacobian.J_g, settings_.rank_tolerance, p);
+    rank = p.rank;
+    pivot = p.min_abs_diag_R;
+  }
+  r.pivot = pivot;
   if (!ok) {
     r.status = Status::Singular;
     r.check = Check::GraspJacobianRank;
     r.what = "J_g (eq. 7)";
     r.expected = s.k();
-    r.received = p.rank;
-    r.value = p.min_abs_diag_R;
+    r.received = rank;
+    r.value = pivot;
     r.bound = settings_.rank_tolerance;
     return false;
   }
@@ -151,10 +175,20 @@ void Controller::computeTerms(const Eigen::Ref<const Eigen::VectorXd>& q,
 
 bool Controller::desiredAcceleration(const ObjectReference& reference, StepReport& r) {
   ObjectTask& task = ws_.task;
-  const bool ok =
-      tryComputeObjectTask(*system_, ws_.grasp, ws_.grasp_jacobian, reference, settings_.gains,
-                           q_, v_, settings_.rank_tolerance, task);
-  r.pivot = std::min(ws_.projector.min_abs_diag_R, task.min_abs_diag_R);
+  bool ok = false;
+  double jg_pivot = 0;
+  if (structured()) {
+    const StructuredRoute& sr = ws_.structured;
+    ok = tryComputeObjectTaskFactored(*system_, ws_.grasp_jacobian, ws_.grasp, reference,
+                                      settings_.gains, q_, v_, sr.KT, sr.KT_hcoeffs, sr.K_rank,
+                                      sr.K_min_abs_diag_R, sr.K_max_abs_diag_R, task);
+    jg_pivot = sr.Jg_min_abs_diag_R;
+  } else {
+    ok = tryComputeObjectTask(*system_, ws_.grasp, ws_.grasp_jacobian, reference,
+                              settings_.gains, q_, v_, settings_.rank_tolerance, task);
+    jg_pivot = ws_.projector.min_abs_diag_R;
+  }
+  r.pivot = std::min(jg_pivot, task.min_abs_diag_R);
   if (!ok) {
     r.status = Status::Singular;
     r.check = Check::TaskRank;
@@ -179,6 +213,85 @@ const Eigen::VectorXd& Controller::computeDesiredAcceleration(const ObjectRefere
 }
 
 bool Controller::torque(StepReport& r) {
+  inspection_ready_ = false;
+  if (!(structured() ? structuredTorque(r) : paperTorque(r))) return false;
+  computeForceDecomposition(ws_.grasp.G_o, ws_.contact.lambda, ws_.split);
+  const bool tau_ok = ws_.inverse_dynamics.tau.allFinite();
+  if (!tau_ok || !ws_.contact.lambda.allFinite()) {
+    r.status = Status::NonFinite;
+    r.check = Check::NonFiniteResult;
+    r.what = tau_ok ? "lambda" : "tau";
+    if (r.pivot == 0)
+      r.pivot = structured() ? ws_.structured.Jg_min_abs_diag_R : ws_.projector.min_abs_diag_R;
+    return false;
+  }
+  return true;
+}
+
+bool Controller::structuredTorque(StepReport& r) {
+  const SystemModel& s = *system_;
+  const RobotTerms& rt = ws_.robot;
+  const GraspMap& g = ws_.grasp;
+  const GraspJacobian& gj = ws_.grasp_jacobian;
+  const CombinedDynamics& cd = ws_.dynamics;
+  const StructuredSetup& setup = structured_setup_;
+  StructuredRoute& sr = ws_.structured;
+  ContactForce& cf = ws_.contact;
+  const double tol = settings_.rank_tolerance;
+  // b = M_hat a + h_hat = M a + h + J_ob^T w_o, w_o = M_o (J_ob a + Jdot_ob v) + h_o (eq. 8).
+  sr.Ma.noalias() = rt.M * a_des_;
+  cf.vdot_o = gj.Jdot_ob_v;
+  cf.vdot_o.noalias() += gj.J_ob * a_des_;
+  sr.w_o = cd.h_o;
+  sr.w_o.noalias() += cd.M_o * cf.vdot_o;
+  sr.b = sr.Ma + rt.h;
+  sr.b.noalias() += gj.J_ob.transpose() * sr.w_o;
+  Eigen::VectorXd& tau = ws_.inverse_dynamics.tau;
+  if (settings_.cost == CostKind::ContactForce) {
+    // Eq. (14) on the family: lambda = E lambda_a + f, a k-dimensional least squares.
+    if (!contactForceCostOnFamily(setup, gj.G_ab, g.G_ob_inv, sr.w_o, tol, sr, cf.lambda_a)) {
+      r.status = Status::Singular;
+      r.check = Check::NotConvex;
+      r.what = "W_lambda^(1/2) [I; -G_ab^T] (eq. 14)";
+      r.expected = s.k();
+      r.received = sr.E_rank;
+      r.value = sr.E_min_abs_diag_R;
+      r.bound = tol;
+      return false;
+    }
+    sr.u = sr.b;
+    sr.u.noalias() -= gj.J_g.transpose() * cf.lambda_a;
+    applyInverseActuation(setup, sr.u, tau);
+  } else {
+    // Eq. (13) on the family: lambda_a by the QR of W'^(1/2) J_g^T.
+    if (!factorWeightedGraspJacobian(setup, gj.J_g, tol, sr)) {
+      r.status = Status::Singular;
+      r.check = Check::GraspJacobianRank;
+      r.what = "W^(1/2) J_g^T (eq. 13)";
+      r.expected = s.k();
+      r.received = sr.B_rank;
+      r.value = sr.B_min_abs_diag_R;
+      r.bound = tol;
+      return false;
+    }
+    const int k = s.k();
+    if (setup.weight_kind == WeightKind::Identity)
+      torqueCostOnFamily(setup, sr.KT.leftCols(k), sr.KT_hcoeffs.head(k), gj.J_g, sr.b, true,
+                         sr.c, cf.lambda_a, sr.u, tau);
+    else
+      torqueCostOnFamily(setup, sr.B, sr.B_hcoeffs, gj.J_g, sr.b, true, sr.c, cf.lambda_a, sr.u,
+                         tau);
+  }
+  // Eq. (2): lambda_b = -G_ob^-T (G_oa^T lambda_a + M_o vdot_o + h_o).
+  cf.w = sr.w_o;
+  cf.w.noalias() += g.G_oa.transpose() * cf.lambda_a;
+  cf.lambda_b.noalias() = -g.G_ob_inv.transpose() * cf.w;
+  cf.lambda.head(s.k()) = cf.lambda_a;
+  cf.lambda.tail(s.k()) = cf.lambda_b;
+  return true;
+}
+
+bool Controller::paperTorque(StepReport& r) {
   const SystemModel& s = *system_;
   const Eigen::MatrixXd& S = s.actuation();
   InverseDynamics& id = ws_.inverse_dynamics;
@@ -217,8 +330,9 @@ bool Controller::torque(StepReport& r) {
     r.check = Check::ActuationRank;
     r.what = "P S^T (eq. 10)";
     r.expected = static_cast<int>(id.A.rows());
+    r.received = id.rank;
     r.value = id.min_pivot;
-    r.bound = id.max_pivot;
+    r.bound = settings_.rank_tolerance;
     return false;
   }
   bimanual::computeTorque(ws_.projector.P, ws_.dynamics.M_hat, ws_.dynamics.h_hat, a_des_, *tau0,
@@ -228,15 +342,6 @@ bool Controller::torque(StepReport& r) {
   computeContactForce(ws_.projector, ws_.dynamics.M_hat, ws_.dynamics.h_hat, S, a_des_, id.tau,
                       g.G_oa, g.G_ob_inv, ws_.dynamics.M_o, ws_.dynamics.h_o, gj.J_ob,
                       gj.Jdot_ob_v, ws_.contact);
-  computeForceDecomposition(g.G_o, ws_.contact.lambda, ws_.split);
-  const bool tau_ok = id.tau.allFinite();
-  if (!tau_ok || !ws_.contact.lambda.allFinite()) {
-    r.status = Status::NonFinite;
-    r.check = Check::NonFiniteResult;
-    r.what = tau_ok ? "lambda" : "tau";
-    if (r.pivot == 0) r.pivot = ws_.projector.min_abs_diag_R;
-    return false;
-  }
   return true;
 }
 
@@ -244,7 +349,8 @@ const Eigen::VectorXd& Controller::computeTorque(const Eigen::Ref<const Eigen::V
   if (!terms_ready_)
     throw CallOrderError("torque: call computeTerms(q, v) (Python: compute_terms) first");
   report_ = StepReport{};
-  report_.pivot = ws_.projector.min_abs_diag_R;
+  report_.pivot =
+      structured() ? ws_.structured.Jg_min_abs_diag_R : ws_.projector.min_abs_diag_R;
   if (!detail::tryCheckVector(a_des, system_->nv(), "a_des", "model.nv", report_))
     throwIfFailed(report_);
   a_des_ = a_des;
@@ -321,12 +427,42 @@ const Eigen::VectorXd& Controller::step(const Eigen::Ref<const Eigen::VectorXd>&
   return ws_.inverse_dynamics.tau;
 }
 
+const Workspace& Controller::workspace() const {
+  formInspectionTerms();
+  return ws_;
+}
+
+void Controller::formInspectionTerms() const {
+  if (!structured() || inspection_ready_ || !grasp_ready_) return;
+  // The paper's terms at the last state: eq. (8), eq. (11), K of eq. (21), and for the
+  // contact-force cost the weight of eq. (15) at the last a_des (see costs.hpp).
+  const SystemModel& s = *system_;
+  const int k = s.k();
+  computeCombinedDynamics(s, ws_.robot, ws_.grasp, ws_.grasp_jacobian, ws_.dynamics);
+  ws_.task.K.topRows(k) = ws_.grasp_jacobian.J_g;
+  ws_.task.K.bottomRows(k) = ws_.grasp_jacobian.J_ob;
+  const bool projector_ok =
+      tryComputeProjector(ws_.grasp_jacobian.J_g, settings_.rank_tolerance, ws_.projector);
+  if (settings_.cost == CostKind::ContactForce && projector_ok && a_des_.allFinite() &&
+      tryComputeHandJacobianQR(ws_.robot.J, std::sqrt(settings_.rank_tolerance), ws_.hand_qr)) {
+    InverseDynamics& id = ws_.inverse_dynamics;
+    actuatedProjector(ws_.projector.P, s.actuation(), id.A);
+    computeContactForceCost(ws_.hand_qr, settings_.W_lambda, s.actuation(), ws_.robot.M,
+                            ws_.robot.h, a_des_, id.A, ws_.contact_cost);
+  }
+  inspection_ready_ = true;
+}
+
 const Eigen::MatrixXd& Controller::weight() const {
-  return settings_.cost == CostKind::ContactForce ? ws_.contact_cost.W_tau : settings_.W_tau;
+  if (settings_.cost != CostKind::ContactForce) return settings_.W_tau;
+  formInspectionTerms();
+  return ws_.contact_cost.W_tau;
 }
 
 const Eigen::VectorXd& Controller::tau0() const {
-  return settings_.cost == CostKind::ContactForce ? ws_.contact_cost.tau0 : ws_.tau0;
+  if (settings_.cost != CostKind::ContactForce) return ws_.tau0;
+  formInspectionTerms();
+  return ws_.contact_cost.tau0;
 }
 
 }  // namespace bimanual

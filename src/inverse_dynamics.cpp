@@ -1,15 +1,19 @@
 #include "bimanual/inverse_dynamics.hpp"
 
 #include "bimanual/errors.hpp"
+#include "bimanual/projector.hpp"
+#include "bimanual/structured_route.hpp"
 
 #include <limits>
 #include <sstream>
 
 namespace bimanual {
 
-InverseDynamics::InverseDynamics(int nv, int k, int nu) : W_llt(nu), gram_llt(nv - k) {
+InverseDynamics::InverseDynamics(int nv, int k, int nu) : W_llt(nu) {
   const double nan = std::numeric_limits<double>::quiet_NaN();
   A.setConstant(nv - k, nu, nan);
+  LinvAt.setConstant(nu, nv - k, nan);
+  LinvAt_hcoeffs.setConstant(nv - k, nan);
   d.setConstant(nv - k, nan);
   Winv_At.setConstant(nu, nv - k, nan);
   gram.setConstant(nv - k, nv - k, nan);
@@ -28,18 +32,27 @@ void actuatedProjector(const Eigen::Ref<const Eigen::MatrixXd>& P,
     A.noalias() = P * S.transpose();
 }
 
+void solveGramInPlace(const InverseDynamics& id, Eigen::Ref<Eigen::MatrixXd> X) {
+  const Eigen::Index m = id.LinvAt.cols();
+  const auto R = id.LinvAt.topLeftCorner(m, m).triangularView<Eigen::Upper>();
+  R.transpose().solveInPlace(X);
+  R.solveInPlace(X);
+}
+
 bool tryFactorizeWeightedInverse(const Eigen::Ref<const Eigen::MatrixXd>& P,
                                  const Eigen::Ref<const Eigen::MatrixXd>& S,
                                  double rank_tolerance, InverseDynamics& id) {
   actuatedProjector(P, S, id.A);
-  id.Winv_At = id.A.transpose();
-  id.W_llt.solveInPlace(id.Winv_At);
+  // W = L L^T: A W^-1 A^T = (L^-1 A^T)^T (L^-1 A^T) = R^T R with L^-1 A^T = Q [R; 0].
+  id.LinvAt = id.A.transpose();
+  id.W_llt.matrixL().solveInPlace(id.LinvAt);
+  id.Winv_At = id.LinvAt;
+  id.W_llt.matrixU().solveInPlace(id.Winv_At);
+  householderQrInPlace(id.LinvAt, id.LinvAt_hcoeffs);
+  const Eigen::Index m = id.LinvAt.cols();
+  id.rank = qrDiagonalRank(id.LinvAt, rank_tolerance, id.min_pivot, id.max_pivot);
   id.gram.noalias() = id.A * id.Winv_At;
-  id.gram_llt.compute(id.gram);
-  const auto L = id.gram_llt.matrixLLT().diagonal();
-  id.max_pivot = id.gram.diagonal().maxCoeff();
-  id.min_pivot = id.gram_llt.info() == Eigen::Success ? L.cwiseAbs2().minCoeff() : 0.0;
-  return id.min_pivot > rank_tolerance * rank_tolerance * std::max(id.max_pivot, 1e-300);
+  return id.rank == m;
 }
 
 void factorizeWeightedInverse(const Eigen::Ref<const Eigen::MatrixXd>& P,
@@ -49,8 +62,9 @@ void factorizeWeightedInverse(const Eigen::Ref<const Eigen::MatrixXd>& P,
     std::ostringstream msg;
     msg << "S: P S^T must have full row rank nv - k = " << id.A.rows()
         << " so that the actuation can produce every constraint-consistent motion; got "
-           "smallest pivot of (P S^T) W^-1 (P S^T)^T = "
-        << detail::fmt(id.min_pivot) << " (largest " << detail::fmt(id.max_pivot) << ")";
+           "smallest |diag(R)| of the QR of W^-1/2 (P S^T)^T = "
+        << detail::fmt(id.min_pivot) << " <= rank_tolerance = " << detail::fmt(rank_tolerance)
+        << " (rank " << id.rank << ", largest " << detail::fmt(id.max_pivot) << ")";
     throw SingularConfiguration(msg.str());
   }
 }
@@ -58,7 +72,7 @@ void factorizeWeightedInverse(const Eigen::Ref<const Eigen::MatrixXd>& P,
 void applyWeightedInverse(InverseDynamics& id, const Eigen::Ref<const Eigen::VectorXd>& y,
                           Eigen::Ref<Eigen::VectorXd> out) {
   id.r = y;
-  id.gram_llt.solveInPlace(id.r);
+  solveGramInPlace(id, id.r);
   out.noalias() = id.Winv_At * id.r;
 }
 
@@ -75,7 +89,7 @@ void computeTorque(const Eigen::Ref<const Eigen::MatrixXd>& P,
   // tau = W^-1 tau0 + A^# (d - A W^-1 tau0)
   id.r = id.d;
   id.r.noalias() -= id.A * id.Winv_tau0;
-  id.gram_llt.solveInPlace(id.r);
+  solveGramInPlace(id, id.r);
   id.tau = id.Winv_tau0;
   id.tau.noalias() += id.Winv_At * id.r;
 }

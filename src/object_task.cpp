@@ -2,6 +2,7 @@
 
 #include "bimanual/errors.hpp"
 #include "bimanual/projector.hpp"
+#include "bimanual/structured_route.hpp"
 
 #include <cmath>
 #include <limits>
@@ -57,17 +58,60 @@ void objectPoseError(TaskSpace space, const ObjectReference& ref, const GraspMap
   }
 }
 
+void commandedObjectAcceleration(const SystemModel& system, const GraspMap& g,
+                                 const ObjectReference& ref, const ObjectTaskGains& gains,
+                                 ObjectTask& task) {
+  objectPoseError(system.taskSpace(), ref, g, task.error);
+  task.a_o = ref.acceleration;
+  task.dv = ref.velocity - g.v_o;
+  task.a_o.noalias() += gains.Kd * task.dv;
+  task.a_o.noalias() += gains.Kp * task.error;
+}
+
+bool tryComputeObjectTaskFactored(const SystemModel& system, const GraspJacobian& gj,
+                                  const GraspMap& g, const ObjectReference& ref,
+                                  const ObjectTaskGains& gains,
+                                  const Eigen::Ref<const Eigen::VectorXd>& q,
+                                  const Eigen::Ref<const Eigen::VectorXd>& v,
+                                  const Eigen::Ref<const Eigen::MatrixXd>& KT_qr,
+                                  const Eigen::Ref<const Eigen::VectorXd>& hcoeffs, int rank,
+                                  double min_abs_diag_R, double max_abs_diag_R, ObjectTask& task) {
+  const int k = system.k(), k2 = 2 * k;
+  commandedObjectAcceleration(system, g, ref, gains, task);
+  task.rhs.head(k) = -gj.Jdot_g_v;
+  task.rhs.tail(k) = task.a_o - gj.Jdot_ob_v;
+  // Null-space posture task: a_des = K^+ (rhs - K a_post) + a_post, K a_post by blocks.
+  const bool posture = gains.posture_kp != 0.0 || gains.posture_kd != 0.0;
+  if (posture) {
+    task.a_posture = -gains.posture_kd * v;
+    if (gains.posture_kp != 0.0) task.a_posture += gains.posture_kp * (gains.q_posture - q);
+    task.rhs.head(k).noalias() -= gj.J_g * task.a_posture;
+    task.rhs.tail(k).noalias() -= gj.J_ob * task.a_posture;
+  }
+  task.rank = rank;
+  task.min_abs_diag_R = min_abs_diag_R;
+  task.max_abs_diag_R = max_abs_diag_R;
+  if (rank < k2) {
+    task.a_des.setConstant(std::numeric_limits<double>::quiet_NaN());
+    return false;
+  }
+  // K = R^T Q_1^T: a = Q_1 R^-T rhs = Q [R^-T rhs; 0], Q applied as its 2k reflectors.
+  task.y = task.rhs;
+  KT_qr.topLeftCorner(k2, k2).triangularView<Eigen::Upper>().transpose().solveInPlace(task.y);
+  task.a_des.head(k2) = task.y;
+  task.a_des.tail(task.a_des.size() - k2).setZero();
+  applyQ(KT_qr, hcoeffs, k2, task.a_des);
+  if (posture) task.a_des += task.a_posture;
+  return true;
+}
+
 bool tryComputeObjectTask(const SystemModel& system, const GraspMap& g, const GraspJacobian& gj,
                           const ObjectReference& ref, const ObjectTaskGains& gains,
                           const Eigen::Ref<const Eigen::VectorXd>& q,
                           const Eigen::Ref<const Eigen::VectorXd>& v, double rank_tolerance,
                           ObjectTask& task) {
   const int k = system.k();
-  objectPoseError(system.taskSpace(), ref, g, task.error);
-  task.a_o = ref.acceleration;
-  task.dv = ref.velocity - g.v_o;
-  task.a_o.noalias() += gains.Kd * task.dv;
-  task.a_o.noalias() += gains.Kp * task.error;
+  commandedObjectAcceleration(system, g, ref, gains, task);
 
   task.K.topRows(k) = gj.J_g;
   task.K.bottomRows(k) = gj.J_ob;

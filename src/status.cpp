@@ -76,8 +76,9 @@ std::string describe(const StepReport& r) {
     case Check::ActuationRank:
       msg << "S: P S^T must have full row rank nv - k = " << r.expected
           << " so that the actuation can produce every constraint-consistent motion; got "
-             "smallest pivot of (P S^T) W^-1 (P S^T)^T = "
-          << fmt(r.value) << " (largest " << fmt(r.bound) << ")";
+             "smallest |diag(R)| of the QR of W^-1/2 (P S^T)^T = "
+          << fmt(r.value) << " <= rank_tolerance = " << fmt(r.bound) << " (rank " << r.received
+          << " of " << r.expected << ")";
       break;
     case Check::NotConvex:
       msg << "W_lambda: the contact-force cost is not strictly convex on the constraint-consistent "

@@ -59,6 +59,20 @@ ModelFreeController::ModelFreeController(const SystemModel& rough_system,
   h_o_gravity_.setConstant(k, nan);
   hold_nv_.setConstant(nv, nan);
   hold_p_.setConstant(nv - k, nan);
+  M_prev_.setConstant(nv, nv, nan);
+  h_prev_.setConstant(nv, nan);
+  J_ob_prev_.setConstant(k, nv, nan);
+  M_o_prev_.setConstant(k, k, nan);
+  J_g_prev_.setConstant(k, nv, nan);
+  factor_prev_.setConstant(nv, k, nan);
+  factor_hcoeffs_prev_.setConstant(k, nan);
+  tau_prev_.setConstant(nu, nan);
+  x_.setConstant(nv, nan);
+  u_.setConstant(nv, nan);
+  c_.setConstant(nv, nan);
+  lambda_k_.setConstant(k, nan);
+  kv_.setConstant(k, nan);
+  kv2_.setConstant(k, nan);
 }
 
 void ModelFreeController::reset() {
@@ -92,24 +106,118 @@ Status ModelFreeController::tryStep(const Eigen::Ref<const Eigen::VectorXd>& q,
   }
 
   // Eq. (19): the estimate of the previous step, now that its acceleration is measured.
+  const bool structured = base_.structured();
   if (have_prev_) {
     Eigen::VectorXd& H = ring_[ring_head_];
-    H = c_prev_;
-    H.noalias() -= K_prev_ * a_measured;
+    if (structured) {
+      structuredEstimate(a_measured, H);
+    } else {
+      H = c_prev_;
+      H.noalias() -= K_prev_ * a_measured;
+    }
     ring_head_ = (ring_head_ + 1) % delay_;
     ring_count_ = std::min(ring_count_ + 1, delay_);
   }
   ready_ = ring_count_ == delay_;
   // With a full ring, the slot at ring_head_ holds the oldest estimate, H(t - L).
   if (ready_) H_used_ = ring_[ring_head_];
-  else H_used_.setZero();  // InitialEstimate::StaticHold: set below, once P is known
+  else H_used_.setZero();  // InitialEstimate::StaticHold: set below, once the factors are known
 
   base_.report_ = StepReport{};
   base_.robotTerms(q, v);
   if (!base_.termsFromRobotTerms(report_) || !base_.desiredAcceleration(reference, report_) ||
       !base_.checkClosure(report_))
     return fail();
-  const Workspace& ws = base_.workspace();
+  if (!(structured ? structuredTorque() : paperTorque())) return fail();
+  const bool tau_ok = tau_.allFinite();
+  if (!tau_ok || !lambda_hat_.allFinite()) {
+    report_.status = Status::NonFinite;
+    report_.check = Check::NonFiniteResult;
+    report_.what = tau_ok ? "lambda" : "tau";
+    return fail();
+  }
+  return Status::Ok;
+}
+
+void ModelFreeController::structuredEstimate(const Eigen::Ref<const Eigen::VectorXd>& a_measured,
+                                             Eigen::Ref<Eigen::VectorXd> H) {
+  // tau_nom(a)(t - L) = T_(t-L)(M_bar_hat(t - L) a + h(t - L)), with
+  // M_bar_hat a = M a + J_ob^T M_bar_o J_ob a (eq. 17) and T the structured torque-cost solve.
+  kv_.noalias() = J_ob_prev_ * a_measured;
+  kv2_.noalias() = M_o_prev_ * kv_;
+  x_ = h_prev_;
+  x_.noalias() += M_prev_ * a_measured;
+  x_.noalias() += J_ob_prev_.transpose() * kv2_;
+  torqueCostOnFamily(base_.structured_setup_, factor_prev_, factor_hcoeffs_prev_, J_g_prev_, x_,
+                     false, c_, lambda_k_, u_, tau_nom_);
+  H = tau_prev_ - tau_nom_;
+}
+
+bool ModelFreeController::structuredTorque() {
+  const SystemModel& s = base_.system();
+  const Workspace& ws = base_.ws_;
+  const StructuredSetup& setup = base_.structured_setup_;
+  StructuredRoute& sr = base_.ws_.structured;
+  const GraspJacobian& gj = ws.grasp_jacobian;
+  const Eigen::VectorXd& a_des = ws.task.a_des;
+  const int k = s.k();
+  if (!factorWeightedGraspJacobian(setup, gj.J_g, base_.settings().rank_tolerance, sr)) {
+    report_.status = Status::Singular;
+    report_.check = Check::GraspJacobianRank;
+    report_.what = "W^(1/2) J_g^T (eq. 17)";
+    report_.expected = k;
+    report_.received = sr.B_rank;
+    report_.value = sr.B_min_abs_diag_R;
+    report_.bound = base_.settings().rank_tolerance;
+    return false;
+  }
+  const bool identity = setup.weight_kind == WeightKind::Identity;
+  const Eigen::Ref<const Eigen::MatrixXd> factor =
+      identity ? Eigen::Ref<const Eigen::MatrixXd>(sr.KT.leftCols(k))
+               : Eigen::Ref<const Eigen::MatrixXd>(sr.B);
+  const Eigen::Ref<const Eigen::VectorXd> hcoeffs =
+      identity ? Eigen::Ref<const Eigen::VectorXd>(sr.KT_hcoeffs.head(k))
+               : Eigen::Ref<const Eigen::VectorXd>(sr.B_hcoeffs);
+  // tau_nom(a_des) = T(M_bar_hat a_des + h), eq. (17) without the unknown terms.
+  sr.Ma.noalias() = ws.robot.M * a_des;
+  kv_.noalias() = gj.J_ob * a_des;
+  kv2_.noalias() = ws.dynamics.M_o * kv_;
+  x_ = sr.Ma + ws.robot.h;
+  x_.noalias() += gj.J_ob.transpose() * kv2_;
+  torqueCostOnFamily(setup, factor, hcoeffs, gj.J_g, x_, false, c_, lambda_k_, u_, tau_nom_);
+  if (!ready_ && initial_estimate_ == InitialEstimate::StaticHold) {
+    // H_0 = T(J_ob^T h_bar_o(q, v = 0)), as on the paper's route.
+    objectGravityBias(s, s.object(), h_o_gravity_);
+    hold_nv_.noalias() = gj.J_ob.transpose() * h_o_gravity_;
+    torqueCostOnFamily(setup, factor, hcoeffs, gj.J_g, hold_nv_, false, c_, lambda_k_, u_,
+                       H_used_);
+  }
+  tau_ = tau_nom_ + H_used_;  // eq. (20)
+
+  // Keep what eq. (19) needs at the next step (read there before this record is overwritten).
+  M_prev_ = ws.robot.M;
+  h_prev_ = ws.robot.h;
+  J_ob_prev_ = gj.J_ob;
+  M_o_prev_ = ws.dynamics.M_o;
+  J_g_prev_ = gj.J_g;
+  factor_prev_ = factor;
+  factor_hcoeffs_prev_ = hcoeffs;
+  tau_prev_ = tau_;
+  have_prev_ = true;
+
+  // Eq. (14) through the QR of K^T: lambda = argmin |J^T lambda - (M a_des + h - S^T tau)|.
+  scratch_nv_ = sr.Ma + ws.robot.h;
+  if (setup.S_identity)
+    scratch_nv_ -= tau_;
+  else
+    scratch_nv_.noalias() -= s.actuation().transpose() * tau_;
+  contactForceFromTaskQr(sr, gj.G_ab, ws.grasp.G_ob_inv, scratch_nv_, lambda_hat_);
+  return true;
+}
+
+bool ModelFreeController::paperTorque() {
+  const SystemModel& s = base_.system();
+  const Workspace& ws = base_.ws_;
   const Eigen::MatrixXd& P = ws.projector.P;
   const Eigen::MatrixXd& S = s.actuation();
   const Eigen::VectorXd& a_des = ws.task.a_des;
@@ -121,9 +229,10 @@ Status ModelFreeController::tryStep(const Eigen::Ref<const Eigen::VectorXd>& q,
     report_.check = Check::ActuationRank;
     report_.what = "P S^T (eq. 17)";
     report_.expected = static_cast<int>(id_.A.rows());
+    report_.received = id_.rank;
     report_.value = id_.min_pivot;
-    report_.bound = id_.max_pivot;
-    return fail();
+    report_.bound = tol;
+    return false;
   }
   PM_.noalias() = P * ws.dynamics.M_hat;
   Ph_.noalias() = P * ws.robot.h;
@@ -142,7 +251,7 @@ Status ModelFreeController::tryStep(const Eigen::Ref<const Eigen::VectorXd>& q,
   tau_ = tau_nom_ + H_used_;  // eq. (20)
 
   // Keep what eq. (19) needs at the next step: A^# P M_bar_hat and tau - A^# P h.
-  id_.gram_llt.solveInPlace(PM_);
+  solveGramInPlace(id_, PM_);
   K_prev_.noalias() = id_.Winv_At * PM_;
   applyWeightedInverse(id_, Ph_, Ah_);
   c_prev_ = tau_ - Ah_;
@@ -157,18 +266,11 @@ Status ModelFreeController::tryStep(const Eigen::Ref<const Eigen::VectorXd>& q,
     report_.received = hand_qr_.rank;
     report_.value = hand_qr_.min_abs_diag_R;
     report_.bound = tol;
-    return fail();
+    return false;
   }
   computeContactForceFromArms(hand_qr_, ws.robot.M, ws.robot.h, S, a_des, tau_, scratch_nv_,
                               lambda_hat_);
-  const bool tau_ok = tau_.allFinite();
-  if (!tau_ok || !lambda_hat_.allFinite()) {
-    report_.status = Status::NonFinite;
-    report_.check = Check::NonFiniteResult;
-    report_.what = tau_ok ? "lambda" : "tau";
-    return fail();
-  }
-  return Status::Ok;
+  return true;
 }
 
 const Eigen::VectorXd& ModelFreeController::step(const Eigen::Ref<const Eigen::VectorXd>& q,

@@ -14,6 +14,19 @@
 /// (qrDiagonalRank), the factorisations of the torque (eqs. 10, 14-15), then the results: the
 /// closure J_g a_des + Jdot_g v = 0 to closure_tolerance (relative to the scale of its terms,
 /// O(nk)) and finite tau, lambda.
+///
+/// Two routes compute the same tau, lambda (and its split) and a_des (ControllerSettings::route):
+/// the structured route of structured_route.hpp (the default; O(nv^2 + nv k^2) after the
+/// Pinocchio terms, no nv x nv matrix beyond M) whenever S is square and invertible, and the
+/// paper's route (eqs. (10)-(12), (15) with the projector P) otherwise or on request. An
+/// underactuated S always takes the paper's route; Route::Structured then falls back to it
+/// without error, and activeRoute() says which route runs. On the structured route the step does
+/// not form the paper's inspection terms (M_hat, h_hat, the projector, the contact-force cost's
+/// W_c and weight of eq. (15)): workspace(), weight() and tau0() form them on request, outside
+/// the step (once per step; they allocate nothing either, but cost the paper's O(nv^3)).
+/// Both routes test the same ranks in the same order (J_g, then K) by the same QR diagonal; the
+/// paper's route adds the test of P S^T (ActuationRank) and, for the contact-force cost, the
+/// conditioning of J (HandJacobianConditioning), which the structured route does not need.
 
 #include "bimanual/combined_dynamics.hpp"
 #include "bimanual/contact_force.hpp"
@@ -26,6 +39,7 @@
 #include "bimanual/projector.hpp"
 #include "bimanual/robot_terms.hpp"
 #include "bimanual/status.hpp"
+#include "bimanual/structured_route.hpp"
 #include "bimanual/system_model.hpp"
 
 #include <Eigen/Core>
@@ -44,6 +58,9 @@ struct ControllerSettings {
   /// Relative bound of the closure check after a step: |J_g a_des + Jdot_g v|_inf must not
   /// exceed closure_tolerance * (|J_g|_inf |a_des|_inf + |Jdot_g v|_inf); in (0, 1).
   double closure_tolerance = 1e-6;
+  /// Route::Structured (default): the k-dimensional route when S is square and invertible, else
+  /// the paper's route; Route::Paper: always the paper's route (the reference).
+  Route route = Route::Structured;
 };
 
 /// Every buffer of one control step, named after the paper's symbols.
@@ -61,6 +78,7 @@ struct Workspace {
   ContactForce contact;        ///< lambda_a, lambda_b: eqs. (12), (2)
   ForceDecomposition split;    ///< lambda_m, lambda_s: eq. (16)
   Eigen::VectorXd tau0;        ///< (nu) tau0 of eq. (10) under the torque cost: -b_tau
+  StructuredRoute structured;  ///< QR of K^T and the k-sized solves of the structured route
 };
 
 class Controller {
@@ -71,7 +89,17 @@ class Controller {
 
   const SystemModel& system() const { return *system_; }
   const ControllerSettings& settings() const { return settings_; }
-  const Workspace& workspace() const { return ws_; }
+  /// The route the steps take: settings().route, or Route::Paper when S is not square and
+  /// invertible (decided once, at construction).
+  Route activeRoute() const { return active_route_; }
+  /// The step's buffers. On the structured route, the paper's inspection terms (M_hat, h_hat,
+  /// the projector Q_hat, R_hat, P, task.K, and for the contact-force cost hand_qr and
+  /// contact_cost) are formed here on the first call after a step (see formInspectionTerms).
+  const Workspace& workspace() const;
+  /// Forms the paper's inspection terms at the last step's state and a_des when the structured
+  /// route ran (nothing on the paper's route, which forms them in the step). Not needed for the
+  /// control itself; workspace(), weight() and tau0() call it. Allocates nothing.
+  void formInspectionTerms() const;
 
   /// Section II at (q, v): M, h, J_a, J_b, Jdot v, G_oa, G_ob, Gdot_ob, G_o, J_g, M_hat, h_hat,
   /// z_o, v_o, and the projector of eq. (11). Checks sizes, finiteness and |x| <= kInputBound.
@@ -119,7 +147,8 @@ class Controller {
   const Eigen::VectorXd& lambdaB() const { return ws_.contact.lambda_b; }
   const Eigen::VectorXd& lambdaMotion() const { return ws_.split.lambda_m; }
   const Eigen::VectorXd& lambdaSqueeze() const { return ws_.split.lambda_s; }
-  /// The weight W and tau0 that eq. (10) used in the last computeTorque.
+  /// The weight W and tau0 that eq. (10) used in the last computeTorque (for the contact-force
+  /// cost on the structured route: those the paper's route would use, eq. (15), formed on request).
   const Eigen::MatrixXd& weight() const;
   const Eigen::VectorXd& tau0() const;
 
@@ -140,6 +169,9 @@ class Controller {
   bool termsFromRobotTerms(StepReport& report);
   bool desiredAcceleration(const ObjectReference& reference, StepReport& report);
   bool torque(StepReport& report);  // eqs. (10), (12), (2), (16) for a_des_
+  bool paperTorque(StepReport& report);       // eqs. (10), (12), (2) by the projector
+  bool structuredTorque(StepReport& report);  // the same on the family S^T tau = b - J_g^T lambda
+  bool structured() const { return active_route_ == Route::Structured; }
   /// Closure of ws_.task.a_des: |J_g a + Jdot_g v| small relative to its terms.
   bool checkClosure(StepReport& report);
   Status stepFromRobotTermsNoThrow(const ObjectReference& reference, bool reference_checked);
@@ -148,7 +180,13 @@ class Controller {
 
   std::shared_ptr<const SystemModel> system_;
   ControllerSettings settings_;
-  Workspace ws_;
+  StructuredSetup structured_setup_;  ///< constant part of the structured route
+  Route active_route_ = Route::Paper;
+  /// mutable: workspace() and weight() form the inspection terms on request (not thread-safe,
+  /// as the step itself).
+  mutable Workspace ws_;
+  mutable bool inspection_ready_ = false;  ///< the inspection terms hold the last step's values
+  bool grasp_ready_ = false;               ///< grasp map and J_g at (q_, v_)
   Eigen::VectorXd q_, v_;  ///< state of the last computeRobotTerms / computeTerms
   Eigen::VectorXd a_des_;
   bool robot_terms_ready_ = false;  ///< ws_.robot holds the terms at (q_, v_)

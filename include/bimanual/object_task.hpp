@@ -84,4 +84,24 @@ bool tryComputeObjectTask(const SystemModel& system, const GraspMap& g, const Gr
                           const Eigen::Ref<const Eigen::VectorXd>& v, double rank_tolerance,
                           ObjectTask& task);
 
+/// The commanded object acceleration of eq. (21): task.error, task.dv and
+/// task.a_o = vdot_o,des + K_d (v_o,des - v_o) + K_p e. Allocates nothing.
+void commandedObjectAcceleration(const SystemModel& system, const GraspMap& g,
+                                 const ObjectReference& ref, const ObjectTaskGains& gains,
+                                 ObjectTask& task);
+
+/// Eq. (21) with K^T already factorised (the structured route, structured_route.hpp): `KT_qr`
+/// (nv x 2k) and `hcoeffs` (2k) hold the Householder QR of [J_g; J_ob]^T, `rank` and the
+/// smallest and largest |diag(R)| its qrDiagonalRank test. a_des = Q_1 R^-T rhs with Q applied
+/// as reflectors (task.K and task.Q are not formed). Returns false (a_des NaN) when the rank is
+/// below 2k. Allocates nothing.
+bool tryComputeObjectTaskFactored(const SystemModel& system, const GraspJacobian& gj,
+                                  const GraspMap& g, const ObjectReference& ref,
+                                  const ObjectTaskGains& gains,
+                                  const Eigen::Ref<const Eigen::VectorXd>& q,
+                                  const Eigen::Ref<const Eigen::VectorXd>& v,
+                                  const Eigen::Ref<const Eigen::MatrixXd>& KT_qr,
+                                  const Eigen::Ref<const Eigen::VectorXd>& hcoeffs, int rank,
+                                  double min_abs_diag_R, double max_abs_diag_R, ObjectTask& task);
+
 }  // namespace bimanual

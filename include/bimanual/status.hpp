@@ -30,11 +30,16 @@ enum class Check {
   GraspJacobianRank, ///< J_g (k x nv): rank `received` < `expected` = k, eq. (11)
   TaskRank,          ///< K = [J_g; J_ob] (2k x nv): rank `received` < `expected` = 2k, eq. (21)
   HandJacobianRank,  ///< J = [J_a; J_b] (2k x nv): rank `received` < `expected` = 2k, eq. (14)
-  /// The contact-force cost, eq. (15): W_c = C^T W_lambda C squares the condition number of J,
-  /// so J's QR pivots are held to `bound` = rank_tolerance^(1/2); `value` = smallest |diag(R)|.
+  /// The contact-force cost, eq. (15), on the paper's route: W_c = C^T W_lambda C squares the
+  /// condition number of J, so J's QR pivots are held to `bound` = rank_tolerance^(1/2); `value`
+  /// = smallest |diag(R)|. The structured route forms no W_c and has no such test.
   HandJacobianConditioning,
-  ActuationRank,     ///< P S^T: smallest Cholesky pivot `value` of (P S^T) W^-1 (P S^T)^T
-  NotConvex,         ///< the contact-force cost's weight of eq. (15) is not positive definite
+  /// P S^T (eq. 10, the paper's route): rank `received` < `expected` = nv - k; `value` = smallest
+  /// |diag(R)| of the QR of W^-1/2 (P S^T)^T, `bound` = the relative rank_tolerance.
+  ActuationRank,
+  /// The contact-force cost is not strictly convex: the weight of eq. (15) (paper's route) or the
+  /// least-squares matrix W_lambda^(1/2) [I; -G_ab^T] (structured route) has rank below full.
+  NotConvex,
   Closure,           ///< |J_g a_des + Jdot_g v|_inf = `value` > `bound`, eq. (6) differentiated
   NonFiniteResult,   ///< `what` (tau or lambda) has a non-finite entry `index`
 };

@@ -16,6 +16,15 @@
 /// torque held during that period. Until `delay_steps` such measurements have arrived, H is the
 /// first estimate chosen by ModelFreeSettings::initial_estimate: zero (the paper's choice) or the
 /// rough model's static-hold term.
+///
+/// Routes (ControllerSettings::route of ModelFreeSettings::controller, see controller.hpp): on the
+/// structured route (S square and invertible) the torque A^# P x of eq. (17) is the torque-cost
+/// solve of structured_route.hpp on the family S^T tau = x - J_g^T lambda, and eq. (19) applies
+/// the previous step's solve to M_bar_hat(t - L) a_measured + h(t - L): the step keeps that
+/// step's M, h, J_ob, M_bar_o, J_g and grasp factor (O(nv^2 + nv k) numbers; they are read at the
+/// start of the next step, before it overwrites them) instead of the paper's nv x nv matrix
+/// A^# P M_bar_hat. The prediction of eq. (14) reuses the QR of K^T of eq. (21) (K = T J with T
+/// invertible, so the rank test of K is J's and no QR of J is needed).
 
 #include "bimanual/controller.hpp"
 
@@ -87,13 +96,21 @@ class ModelFreeController {
   const Eigen::VectorXd& estimate() const { return H_used_; }
   /// True once H comes from measurements (after delay_steps steps).
   bool estimateReady() const { return ready_; }
-  const Eigen::VectorXd& aDes() const { return base_.workspace().task.a_des; }
+  const Eigen::VectorXd& aDes() const { return base_.ws_.task.a_des; }
+  /// The route of the steps (see Controller::activeRoute).
+  Route activeRoute() const { return base_.activeRoute(); }
   const Controller& base() const { return base_; }
   int delaySteps() const { return delay_; }
   InitialEstimate initialEstimate() const { return initial_estimate_; }
 
  private:
   Status fail();     ///< NaN-poisons tau and lambda_hat, drops the step's estimate
+  bool paperTorque();       ///< eqs. (17), (20), (14) by the projector; fills report_ on failure
+  bool structuredTorque();  ///< the same on the structured route
+  /// H = tau(t - L) - tau_nom(a_measured)(t - L), eq. (19), from the kept terms of the previous
+  /// step (structured route).
+  void structuredEstimate(const Eigen::Ref<const Eigen::VectorXd>& a_measured,
+                          Eigen::Ref<Eigen::VectorXd> H);
   Controller base_;  ///< terms, projector and eq. (21) with the rough object
   StepReport report_;
   int delay_;
@@ -114,6 +131,16 @@ class ModelFreeController {
   Eigen::VectorXd h_o_gravity_;  ///< (k) [-m_bar g; 0], the rough object's static bias
   Eigen::VectorXd hold_nv_;      ///< (nv) J_ob^T h_o_gravity_
   Eigen::VectorXd hold_p_;       ///< (nv - k) P J_ob^T h_o_gravity_
+  // Structured route: the previous step's terms for eq. (19), and scratch.
+  Eigen::MatrixXd M_prev_;       ///< (nv, nv) M(t - 1)
+  Eigen::VectorXd h_prev_;       ///< (nv) h(t - 1)
+  Eigen::MatrixXd J_ob_prev_;    ///< (k, nv) J_ob(t - 1)
+  Eigen::MatrixXd M_o_prev_;     ///< (k, k) M_bar_o(t - 1), world-aligned
+  Eigen::MatrixXd J_g_prev_;     ///< (k, nv) J_g(t - 1)
+  Eigen::MatrixXd factor_prev_;  ///< (nv, k) QR of W'^(1/2) J_g^T at t - 1 (structured_route.hpp)
+  Eigen::VectorXd factor_hcoeffs_prev_;  ///< (k)
+  Eigen::VectorXd tau_prev_;     ///< (nu) tau(t - 1)
+  Eigen::VectorXd x_, u_, c_, lambda_k_, kv_, kv2_;  ///< scratch (nv, nv, nv, k, k, k)
 };
 
 }  // namespace bimanual

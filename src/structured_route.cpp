@@ -1,0 +1,261 @@
+#include "bimanual/structured_route.hpp"
+
+#include "bimanual/projector.hpp"
+
+#include <Eigen/Cholesky>
+#include <Eigen/QR>
+
+#include <cmath>
+#include <limits>
+
+namespace bimanual {
+
+const char* toString(Route route) {
+  return route == Route::Structured ? "Structured" : "Paper";
+}
+
+// --- Householder kernels ------------------------------------------------------------------------
+
+void householderQrInPlace(Eigen::Ref<Eigen::MatrixXd> A, Eigen::Ref<Eigen::VectorXd> hcoeffs) {
+  // Column j: x = A(j:, j) -> beta e_1 by H_j = I - tau v v^T, v = [1; x_tail / (x_0 - beta)],
+  // beta = -sign(x_0) |x|, tau = (beta - x_0) / beta (Eigen's makeHouseholder), then H_j applied
+  // to the columns right of j. Flops: 2 rows cols^2 - 2 cols^3 / 3.
+  const Eigen::Index rows = A.rows(), cols = hcoeffs.size();
+  for (Eigen::Index j = 0; j < cols; ++j) {
+    const Eigen::Index m = rows - j - 1;
+    auto tail = A.col(j).tail(m);
+    const double x0 = A(j, j);
+    const double tail_sq = tail.squaredNorm();
+    double beta = x0, tau = 0;
+    if (tail_sq <= std::numeric_limits<double>::min()) {
+      tail.setZero();
+    } else {
+      beta = std::sqrt(x0 * x0 + tail_sq);
+      if (x0 >= 0) beta = -beta;
+      tail /= x0 - beta;
+      tau = (beta - x0) / beta;
+    }
+    A(j, j) = beta;
+    hcoeffs[j] = tau;
+    if (tau == 0) continue;
+    for (Eigen::Index l = j + 1; l < cols; ++l) {
+      auto col = A.col(l);
+      const double s = tau * (col[j] + tail.dot(col.tail(m)));
+      col[j] -= s;
+      col.tail(m) -= s * tail;
+    }
+  }
+}
+
+namespace {
+inline void applyReflector(const Eigen::Ref<const Eigen::MatrixXd>& QR, double tau,
+                           Eigen::Index j, Eigen::Ref<Eigen::VectorXd> x) {
+  if (tau == 0) return;
+  const Eigen::Index m = QR.rows() - j - 1;
+  const auto v = QR.col(j).tail(m);
+  const double s = tau * (x[j] + v.dot(x.tail(m)));
+  x[j] -= s;
+  x.tail(m) -= s * v;
+}
+}  // namespace
+
+void applyQTranspose(const Eigen::Ref<const Eigen::MatrixXd>& QR,
+                     const Eigen::Ref<const Eigen::VectorXd>& hcoeffs, int count,
+                     Eigen::Ref<Eigen::VectorXd> x) {
+  for (int j = 0; j < count; ++j) applyReflector(QR, hcoeffs[j], j, x);  // Q^T = H_{c-1}...H_0
+}
+
+void applyQ(const Eigen::Ref<const Eigen::MatrixXd>& QR,
+            const Eigen::Ref<const Eigen::VectorXd>& hcoeffs, int count,
+            Eigen::Ref<Eigen::VectorXd> x) {
+  for (int j = count - 1; j >= 0; --j) applyReflector(QR, hcoeffs[j], j, x);
+}
+
+// --- construction -------------------------------------------------------------------------------
+
+bool makeStructuredSetup(const Eigen::Ref<const Eigen::MatrixXd>& S,
+                         const Eigen::Ref<const Eigen::MatrixXd>& W_tau,
+                         const Eigen::Ref<const Eigen::VectorXd>& tau0,
+                         const Eigen::Ref<const Eigen::MatrixXd>& W_lambda, int k,
+                         double rank_tolerance, StructuredSetup& setup) {
+  setup = StructuredSetup{};
+  const Eigen::Index nv = S.cols();
+  if (S.rows() != nv) return false;
+  // W' = S^-1 W S^-T and tau0' = S^-1 tau0: the torque cost in u = S^T tau.
+  Eigen::MatrixXd Wp;
+  Eigen::VectorXd tau0p;
+  setup.S_identity = S.isIdentity(0.0);
+  if (setup.S_identity) {
+    Wp = W_tau;
+    tau0p = tau0;
+  } else {
+    const Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(S);
+    double dmin = 0, dmax = 0;
+    if (qrDiagonalRank(qr.matrixQR(), rank_tolerance, dmin, dmax) < nv) return false;
+    const Eigen::MatrixXd S_inv = qr.inverse();
+    setup.S_inv_T = S_inv.transpose();
+    Wp = S_inv * W_tau * setup.S_inv_T;
+    Wp = 0.5 * (Wp + Wp.transpose()).eval();
+    tau0p = S_inv * tau0;
+  }
+  if (Wp.isIdentity(0.0)) {
+    setup.weight_kind = WeightKind::Identity;
+    setup.t = tau0p;
+  } else if (Wp.isDiagonal(0.0)) {
+    if (!(Wp.diagonal().array() > 0).all()) return false;
+    setup.weight_kind = WeightKind::Diagonal;
+    setup.L_diag = Wp.diagonal().cwiseSqrt();
+    setup.t = tau0p.cwiseQuotient(setup.L_diag);
+  } else {
+    const Eigen::LLT<Eigen::MatrixXd> llt(Wp);
+    if (llt.info() != Eigen::Success) return false;
+    setup.weight_kind = WeightKind::Full;
+    setup.L_T = llt.matrixU();
+    setup.t = llt.matrixL().solve(tau0p);
+  }
+  setup.tau0_zero = setup.t.isZero(0.0);
+  setup.W_lambda_identity = W_lambda.isIdentity(0.0);
+  if (!setup.W_lambda_identity) {
+    const Eigen::LLT<Eigen::MatrixXd> llt(W_lambda);
+    if (llt.info() != Eigen::Success) return false;
+    setup.L_lambda_T = llt.matrixU();
+  }
+  (void)k;
+  return true;
+}
+
+StructuredRoute::StructuredRoute(int nv, int k) {
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  KT.setConstant(nv, 2 * k, nan);
+  KT_hcoeffs.setConstant(2 * k, nan);
+  B.setConstant(nv, k, nan);
+  B_hcoeffs.setConstant(k, nan);
+  E.setConstant(2 * k, k, nan);
+  E_hcoeffs.setConstant(k, nan);
+  f.setConstant(2 * k, nan);
+  Ma.setConstant(nv, nan);
+  b.setConstant(nv, nan);
+  w_o.setConstant(k, nan);
+  c.setConstant(nv, nan);
+  u.setConstant(nv, nan);
+  kv.setConstant(k, nan);
+  k2v.setConstant(2 * k, nan);
+}
+
+// --- the step -----------------------------------------------------------------------------------
+
+bool factorTaskMatrix(const Eigen::Ref<const Eigen::MatrixXd>& J_g,
+                      const Eigen::Ref<const Eigen::MatrixXd>& J_ob, double rank_tolerance,
+                      StructuredRoute& r) {
+  const Eigen::Index k = J_g.rows();
+  r.KT.leftCols(k) = J_g.transpose();
+  r.KT.rightCols(k) = J_ob.transpose();
+  householderQrInPlace(r.KT, r.KT_hcoeffs);
+  // Householder QR works column by column: its first k columns are the QR of J_g^T alone.
+  r.Jg_rank = qrDiagonalRank(r.KT.topLeftCorner(k, k), rank_tolerance, r.Jg_min_abs_diag_R,
+                             r.Jg_max_abs_diag_R);
+  r.K_rank = qrDiagonalRank(r.KT, rank_tolerance, r.K_min_abs_diag_R, r.K_max_abs_diag_R);
+  return r.Jg_rank == k;
+}
+
+bool factorWeightedGraspJacobian(const StructuredSetup& setup,
+                                 const Eigen::Ref<const Eigen::MatrixXd>& J_g,
+                                 double rank_tolerance, StructuredRoute& r) {
+  const Eigen::Index k = J_g.rows();
+  switch (setup.weight_kind) {
+    case WeightKind::Identity:
+      return r.Jg_rank == k;
+    case WeightKind::Diagonal:
+      r.B.noalias() = setup.L_diag.asDiagonal() * J_g.transpose();
+      break;
+    case WeightKind::Full:
+      r.B.noalias() = setup.L_T * J_g.transpose();
+      break;
+  }
+  householderQrInPlace(r.B, r.B_hcoeffs);
+  r.B_rank = qrDiagonalRank(r.B, rank_tolerance, r.B_min_abs_diag_R, r.B_max_abs_diag_R);
+  return r.B_rank == k;
+}
+
+void applyInverseActuation(const StructuredSetup& setup,
+                           const Eigen::Ref<const Eigen::VectorXd>& u,
+                           Eigen::Ref<Eigen::VectorXd> tau) {
+  if (setup.S_identity)
+    tau = u;
+  else
+    tau.noalias() = setup.S_inv_T * u;
+}
+
+void torqueCostOnFamily(const StructuredSetup& setup, const Eigen::Ref<const Eigen::MatrixXd>& QR,
+                        const Eigen::Ref<const Eigen::VectorXd>& hcoeffs,
+                        const Eigen::Ref<const Eigen::MatrixXd>& J_g,
+                        const Eigen::Ref<const Eigen::VectorXd>& x, bool with_tau0,
+                        Eigen::Ref<Eigen::VectorXd> c, Eigen::Ref<Eigen::VectorXd> lambda,
+                        Eigen::Ref<Eigen::VectorXd> u, Eigen::Ref<Eigen::VectorXd> tau) {
+  const int k = static_cast<int>(J_g.rows());
+  // c = L'^T x - L'^-1 tau0': the right-hand side of the least squares (eq. 13 in u = S^T tau).
+  switch (setup.weight_kind) {
+    case WeightKind::Identity:
+      c = x;
+      break;
+    case WeightKind::Diagonal:
+      c = setup.L_diag.cwiseProduct(x);
+      break;
+    case WeightKind::Full:
+      c.noalias() = setup.L_T.triangularView<Eigen::Upper>() * x;
+      break;
+  }
+  if (with_tau0 && !setup.tau0_zero) c -= setup.t;
+  // lambda = R^-1 (Q^T c)_(0:k).
+  applyQTranspose(QR, hcoeffs, k, c);
+  lambda = c.head(k);
+  QR.topLeftCorner(k, k).triangularView<Eigen::Upper>().solveInPlace(lambda);
+  // Eq. (8): S^T tau = x - J_g^T lambda.
+  u = x;
+  u.noalias() -= J_g.transpose() * lambda;
+  applyInverseActuation(setup, u, tau);
+}
+
+bool contactForceCostOnFamily(const StructuredSetup& setup,
+                              const Eigen::Ref<const Eigen::MatrixXd>& G_ab,
+                              const Eigen::Ref<const Eigen::MatrixXd>& G_ob_inv,
+                              const Eigen::Ref<const Eigen::VectorXd>& w_o, double rank_tolerance,
+                              StructuredRoute& r, Eigen::Ref<Eigen::VectorXd> lambda_a) {
+  const Eigen::Index k = G_ab.rows();
+  // g = -G_ob^-T w_o: lambda_b = -G_ab^T lambda_a + g, the object's eq. (2).
+  r.kv.noalias() = -G_ob_inv.transpose() * w_o;
+  if (setup.W_lambda_identity) {
+    r.E.topRows(k).setIdentity();
+    r.E.bottomRows(k) = -G_ab.transpose();
+    r.f.head(k).setZero();
+    r.f.tail(k) = r.kv;
+  } else {
+    // L^T E = L^T_(:, 0:k) - L^T_(:, k:2k) G_ab^T, L^T f = L^T_(:, k:2k) g.
+    const Eigen::MatrixXd& LT = setup.L_lambda_T;
+    r.E = LT.leftCols(k);
+    r.E.noalias() -= LT.rightCols(k) * G_ab.transpose();
+    r.f.noalias() = LT.rightCols(k) * r.kv;
+  }
+  householderQrInPlace(r.E, r.E_hcoeffs);
+  r.E_rank = qrDiagonalRank(r.E, rank_tolerance, r.E_min_abs_diag_R, r.E_max_abs_diag_R);
+  if (r.E_rank < k) return false;
+  // min |E lambda + f|: lambda = -R^-1 (Q^T f)_(0:k).
+  applyQTranspose(r.E, r.E_hcoeffs, static_cast<int>(k), r.f);
+  lambda_a = -r.f.head(k);
+  r.E.topLeftCorner(k, k).triangularView<Eigen::Upper>().solveInPlace(lambda_a);
+  return true;
+}
+
+void contactForceFromTaskQr(const StructuredRoute& r, const Eigen::Ref<const Eigen::MatrixXd>& G_ab,
+                            const Eigen::Ref<const Eigen::MatrixXd>& G_ob_inv,
+                            Eigen::Ref<Eigen::VectorXd> y, Eigen::Ref<Eigen::VectorXd> lambda) {
+  const Eigen::Index k = G_ab.rows(), k2 = 2 * k;
+  applyQTranspose(r.KT, r.KT_hcoeffs, static_cast<int>(k2), y);
+  auto mu = y.head(k2);
+  r.KT.topLeftCorner(k2, k2).triangularView<Eigen::Upper>().solveInPlace(mu);
+  lambda.head(k) = mu.head(k);
+  lambda.tail(k).noalias() = G_ob_inv.transpose() * mu.tail(k);
+  lambda.tail(k).noalias() -= G_ab.transpose() * mu.head(k);
+}
+
+}  // namespace bimanual
