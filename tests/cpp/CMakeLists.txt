@@ -27,12 +27,29 @@ else()
   message(STATUS "bimanual tests: no Baxter URDF found (example-robot-data); the Baxter tests will skip")
 endif()
 
+# TALOS (talos_reduced.urdf of example-robot-data), found the same way; the TALOS tests skip
+# without it.
+set(BIMANUAL_TALOS_URDF "" CACHE FILEPATH "TALOS URDF for the tests (empty: search Python's sys.path)")
+set(_bimanual_talos_urdf "${BIMANUAL_TALOS_URDF}")
+if(NOT _bimanual_talos_urdf AND Python_EXECUTABLE)
+  execute_process(
+    COMMAND "${Python_EXECUTABLE}" -c
+      "import os, sys; c = [os.path.join(p, 'cmeel.prefix', 'share', 'example-robot-data', 'robots', 'talos_data', 'robots', 'talos_reduced.urdf') for p in sys.path]; print(next((f for f in c if os.path.isfile(f)), ''))"
+    OUTPUT_VARIABLE _bimanual_talos_urdf OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+endif()
+if(_bimanual_talos_urdf AND EXISTS "${_bimanual_talos_urdf}")
+  message(STATUS "bimanual tests: TALOS URDF ${_bimanual_talos_urdf}")
+else()
+  message(STATUS "bimanual tests: no TALOS URDF found (example-robot-data); the TALOS tests will skip")
+endif()
+
 # --- shared fixtures ------------------------------------------------------------------------------
 add_library(bimanual_test_helpers STATIC test_helpers.cpp)
 target_link_libraries(bimanual_test_helpers PUBLIC bimanual::bimanual GTest::gtest)
 target_include_directories(bimanual_test_helpers PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_definitions(bimanual_test_helpers PRIVATE
-  BIMANUAL_BAXTER_URDF="${_bimanual_baxter_urdf}")
+  BIMANUAL_BAXTER_URDF="${_bimanual_baxter_urdf}"
+  BIMANUAL_TALOS_URDF="${_bimanual_talos_urdf}")
 
 function(bimanual_add_test name)
   add_executable(${name} ${name}.cpp)
@@ -57,6 +74,7 @@ bimanual_add_test(test_time_delay_estimation)  # eqs. (17)-(20): model-free cont
 bimanual_add_test(test_errors)              # exceptions and their messages
 bimanual_add_test(test_validation)          # physical validity, corrupted archives
 bimanual_add_test(test_status)              # tryStep: status, report, monotone rank test
+bimanual_add_test(test_structured_route)    # the k x k route against the paper's route
 
 # Real-time: no heap allocation in a control step. Own executable: it replaces malloc & co.
 bimanual_add_test(test_allocations)

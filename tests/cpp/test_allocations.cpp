@@ -1,6 +1,8 @@
 // Real-time: after construction and one warm-up step, Controller::step and
-// ModelFreeController::step allocate no heap memory, for both costs, on both systems; nor does
-// tryStep, also when it fails (bad input, singular configuration).
+// ModelFreeController::step allocate no heap memory, for both costs, on both systems, on both
+// routes (structured and paper's, with identity, diagonal and full weights and a non-identity S);
+// nor does tryStep, also when it fails (bad input, singular configuration); nor does forming the
+// inspection terms after a structured step.
 //
 // This executable links alloc_counter.cpp, which replaces malloc, free and operator new/delete
 // with a counter that is switched on around the call under test. Shared libraries (Pinocchio)
@@ -69,11 +71,16 @@ TEST(Allocations, CounterSeesLibraryAndPinocchioAllocations) {
   EXPECT_GT(count, 0);
 }
 
-void checkController(const Case& c, CostKind cost) {
-  SCOPED_TRACE(c.name + (cost == CostKind::Torque ? ", torque cost" : ", contact-force cost"));
-  ControllerSettings settings;
+const char* routeName(Route route) { return toString(route); }
+
+void checkController(const Case& c, CostKind cost, Route route,
+                     ControllerSettings settings = {}, const std::string& variant = "") {
+  SCOPED_TRACE(c.name + (cost == CostKind::Torque ? ", torque cost" : ", contact-force cost") +
+               ", " + routeName(route) + " route" + variant);
   settings.cost = cost;
+  settings.route = route;
   Controller ctl(c.system, settings);
+  EXPECT_EQ(ctl.activeRoute(), route);
   const Scenario s1 = makeScenario(c, 1);
   const Scenario s2 = makeScenario(c, 2);
   const Eigen::VectorXd q2 = c.q + 1e-3 * s2.v;  // another nearby state
@@ -87,14 +94,22 @@ void checkController(const Case& c, CostKind cost) {
   }
   EXPECT_EQ(count, 0) << "heap allocations + frees in Controller::step";
   EXPECT_TRUE(ctl.tau().allFinite());
+  {
+    AllocationCounter counter;
+    ctl.formInspectionTerms();
+    g_sink = ctl.weight()(0, 0) + ctl.tau0()[0] + ctl.workspace().dynamics.M_hat(0, 0);
+    count = counter.stop();
+  }
+  EXPECT_EQ(count, 0) << "heap allocations + frees in forming the inspection terms";
 }
 
 // The split route of the benchmark: computeRobotTerms, then stepFromRobotTerms on its own.
-void checkSplitController(const Case& c, CostKind cost) {
+void checkSplitController(const Case& c, CostKind cost, Route route) {
   SCOPED_TRACE(c.name + (cost == CostKind::Torque ? ", torque cost" : ", contact-force cost") +
-               ", split route");
+               ", split point, " + routeName(route) + " route");
   ControllerSettings settings;
   settings.cost = cost;
+  settings.route = route;
   Controller ctl(c.system, settings);
   const Scenario s1 = makeScenario(c, 1);
   const Scenario s2 = makeScenario(c, 2);
@@ -121,13 +136,16 @@ void checkSplitController(const Case& c, CostKind cost) {
   EXPECT_TRUE(ctl.tau().allFinite());
 }
 
-void checkModelFree(const Case& c, int delay,
-                    InitialEstimate initial_estimate = InitialEstimate::Zero) {
+void checkModelFree(const Case& c, int delay, InitialEstimate initial_estimate, Route route,
+                    const Eigen::MatrixXd& W_tau = Eigen::MatrixXd()) {
   SCOPED_TRACE(c.name + ", model-free, delay " + std::to_string(delay) +
-               (initial_estimate == InitialEstimate::Zero ? ", H_0 = 0" : ", static-hold H_0"));
+               (initial_estimate == InitialEstimate::Zero ? ", H_0 = 0" : ", static-hold H_0") +
+               ", " + routeName(route) + " route" + (W_tau.size() ? ", full W" : ""));
   SystemModel rough = c.system;
   rough.setObject(roughObjectMidway(c.system, c.q, 1.0, Eigen::Vector3d::Constant(0.1)));
   ModelFreeSettings settings;
+  settings.controller.route = route;
+  settings.controller.W_tau = W_tau;
   settings.delay_steps = delay;
   settings.initial_estimate = initial_estimate;
   ModelFreeController mf(rough, settings);
@@ -142,50 +160,81 @@ void checkModelFree(const Case& c, int delay,
     count = counter.stop();
   }
   EXPECT_TRUE(mf.estimateReady());
+  EXPECT_EQ(mf.activeRoute(), route);
   EXPECT_EQ(count, 0) << "heap allocations + frees in ModelFreeController::step";
 }
 
-TEST(Allocations, ControllerStepPlanar) {
-  const Case c = planarPaperCase();
-  checkController(c, CostKind::Torque);
-  checkController(c, CostKind::ContactForce);
+void checkControllerVariants(const Case& c) {
+  const int nv = c.system.nv(), k = c.system.k();
+  for (Route route : {Route::Structured, Route::Paper}) {
+    checkController(c, CostKind::Torque, route);
+    checkController(c, CostKind::ContactForce, route);
+  }
+  // The structured route's other kernels: diagonal and full W' (with b_tau), full W_lambda, and
+  // a non-identity invertible S (S^-T applied).
+  ControllerSettings diagonal, full, S_weights;
+  diagonal.W_tau = Eigen::VectorXd::LinSpaced(nv, 0.5, 2.0).asDiagonal();
+  diagonal.b_tau = Eigen::VectorXd::LinSpaced(nv, -1.0, 1.0);
+  full.W_tau = randomSpd(nv, 7);
+  full.b_tau = diagonal.b_tau;
+  full.W_lambda = randomSpd(2 * k, 8);
+  checkController(c, CostKind::Torque, Route::Structured, diagonal, ", diagonal W");
+  checkController(c, CostKind::Torque, Route::Structured, full, ", full W");
+  checkController(c, CostKind::ContactForce, Route::Structured, full, ", full W_lambda");
+  Case scaled = c;
+  Eigen::MatrixXd S = Eigen::MatrixXd::Identity(nv, nv);
+  S(0, 1) = 0.3;
+  S(nv - 1, 0) = -0.2;
+  S.diagonal() = Eigen::VectorXd::LinSpaced(nv, 0.8, 1.5);
+  scaled.system.setActuation(S);
+  checkController(scaled, CostKind::Torque, Route::Structured, full, ", S != I");
+  checkController(scaled, CostKind::ContactForce, Route::Structured, full, ", S != I");
 }
+
+TEST(Allocations, ControllerStepPlanar) { checkControllerVariants(planarPaperCase()); }
 
 TEST(Allocations, ControllerStepBaxter) {
   BIMANUAL_REQUIRE_BAXTER();
-  const Case c = baxterCases(0).front();
-  checkController(c, CostKind::Torque);
-  checkController(c, CostKind::ContactForce);
+  checkControllerVariants(baxterCases(0).front());
+}
+
+TEST(Allocations, ControllerStepTalos) {
+  BIMANUAL_REQUIRE_TALOS();
+  checkControllerVariants(talosCases(0).front());
 }
 
 TEST(Allocations, ControllerSplitRoutePlanar) {
   const Case c = planarPaperCase();
-  checkSplitController(c, CostKind::Torque);
-  checkSplitController(c, CostKind::ContactForce);
+  for (Route route : {Route::Structured, Route::Paper}) {
+    checkSplitController(c, CostKind::Torque, route);
+    checkSplitController(c, CostKind::ContactForce, route);
+  }
 }
 
 TEST(Allocations, ControllerSplitRouteBaxter) {
   BIMANUAL_REQUIRE_BAXTER();
   const Case c = baxterCases(0).front();
-  checkSplitController(c, CostKind::Torque);
-  checkSplitController(c, CostKind::ContactForce);
-}
-
-TEST(Allocations, ModelFreeStepPlanar) {
-  const Case c = planarPaperCase();
-  for (InitialEstimate e : {InitialEstimate::Zero, InitialEstimate::StaticHold}) {
-    checkModelFree(c, 1, e);
-    checkModelFree(c, 3, e);
+  for (Route route : {Route::Structured, Route::Paper}) {
+    checkSplitController(c, CostKind::Torque, route);
+    checkSplitController(c, CostKind::ContactForce, route);
   }
 }
+
+void checkModelFreeVariants(const Case& c) {
+  for (Route route : {Route::Structured, Route::Paper})
+    for (InitialEstimate e : {InitialEstimate::Zero, InitialEstimate::StaticHold}) {
+      checkModelFree(c, 1, e, route);
+      checkModelFree(c, 3, e, route);
+    }
+  checkModelFree(c, 2, InitialEstimate::StaticHold, Route::Structured,
+                 randomSpd(c.system.nv(), 9));
+}
+
+TEST(Allocations, ModelFreeStepPlanar) { checkModelFreeVariants(planarPaperCase()); }
 
 TEST(Allocations, ModelFreeStepBaxter) {
   BIMANUAL_REQUIRE_BAXTER();
-  const Case c = baxterCases(0).front();
-  for (InitialEstimate e : {InitialEstimate::Zero, InitialEstimate::StaticHold}) {
-    checkModelFree(c, 1, e);
-    checkModelFree(c, 3, e);
-  }
+  checkModelFreeVariants(baxterCases(0).front());
 }
 
 // The posture task (nv > 2k) is part of the real-time path too.
@@ -217,11 +266,12 @@ SystemModel stretchedArmSystem() {
   return paperPlanarSystem(p);
 }
 
-void checkTryStep(const Case& c, CostKind cost) {
+void checkTryStep(const Case& c, CostKind cost, Route route) {
   SCOPED_TRACE(c.name + (cost == CostKind::Torque ? ", torque cost" : ", contact-force cost") +
-               ", tryStep");
+               ", tryStep, " + routeName(route) + " route");
   ControllerSettings settings;
   settings.cost = cost;
+  settings.route = route;
   Controller ctl(c.system, settings);
   const Scenario sc = makeScenario(c, 1);
   Eigen::VectorXd q_nan = sc.q, v_big = sc.v, q_short = sc.q.head(sc.q.size() - 1);
@@ -248,15 +298,19 @@ void checkTryStep(const Case& c, CostKind cost) {
 
 TEST(Allocations, TryStepPlanar) {
   const Case c = planarPaperCase();
-  checkTryStep(c, CostKind::Torque);
-  checkTryStep(c, CostKind::ContactForce);
+  for (Route route : {Route::Structured, Route::Paper}) {
+    checkTryStep(c, CostKind::Torque, route);
+    checkTryStep(c, CostKind::ContactForce, route);
+  }
 }
 
 TEST(Allocations, TryStepBaxter) {
   BIMANUAL_REQUIRE_BAXTER();
   const Case c = baxterCases(0).front();
-  checkTryStep(c, CostKind::Torque);
-  checkTryStep(c, CostKind::ContactForce);
+  for (Route route : {Route::Structured, Route::Paper}) {
+    checkTryStep(c, CostKind::Torque, route);
+    checkTryStep(c, CostKind::ContactForce, route);
+  }
 }
 
 TEST(Allocations, TryStepAtASingularityPlanar) {
@@ -265,22 +319,26 @@ TEST(Allocations, TryStepAtASingularityPlanar) {
   Eigen::VectorXd q_ok = q_sing;
   q_ok[1] += 0.2;  // arm a bent: regular
   const ObjectReference ref = holdReference(s, q_sing);
-  for (CostKind cost : {CostKind::Torque, CostKind::ContactForce}) {
-    ControllerSettings settings;
-    settings.cost = cost;
-    Controller ctl(s, settings);
-    ASSERT_EQ(ctl.tryStep(q_ok, v, ref), Status::Ok) << describe(ctl.lastReport());
-    long count = 0;
-    Status st_sing, st_ok;
-    {
-      AllocationCounter counter;
-      st_sing = ctl.tryStep(q_sing, v, ref);
-      st_ok = ctl.tryStep(q_ok, v, ref);
-      count = counter.stop();
+  for (Route route : {Route::Structured, Route::Paper}) {
+    for (CostKind cost : {CostKind::Torque, CostKind::ContactForce}) {
+      SCOPED_TRACE(std::string(routeName(route)) + " route");
+      ControllerSettings settings;
+      settings.cost = cost;
+      settings.route = route;
+      Controller ctl(s, settings);
+      ASSERT_EQ(ctl.tryStep(q_ok, v, ref), Status::Ok) << describe(ctl.lastReport());
+      long count = 0;
+      Status st_sing, st_ok;
+      {
+        AllocationCounter counter;
+        st_sing = ctl.tryStep(q_sing, v, ref);
+        st_ok = ctl.tryStep(q_ok, v, ref);
+        count = counter.stop();
+      }
+      EXPECT_EQ(count, 0) << "heap allocations + frees in Controller::tryStep at a singularity";
+      EXPECT_EQ(st_sing, Status::Singular);
+      EXPECT_EQ(st_ok, Status::Ok);
     }
-    EXPECT_EQ(count, 0) << "heap allocations + frees in Controller::tryStep at a singularity";
-    EXPECT_EQ(st_sing, Status::Singular);
-    EXPECT_EQ(st_ok, Status::Ok);
   }
   ModelFreeController mf(s);
   ASSERT_EQ(mf.tryStep(q_ok, v, ref, v), Status::Ok) << describe(mf.lastReport());

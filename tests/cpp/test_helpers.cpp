@@ -139,6 +139,57 @@ std::vector<Case> baxterCases(int n_random, unsigned seed) {
   return cases;
 }
 
+// --- TALOS ----------------------------------------------------------------------------------------
+
+bool talosAvailable() {
+  const std::string path = BIMANUAL_TALOS_URDF;
+  return !path.empty() && std::filesystem::is_regular_file(path);
+}
+
+namespace {
+SystemModel talosArms() {
+  std::vector<std::string> locked;
+  for (const char* side : {"left", "right"})
+    for (int i = 1; i <= 6; ++i)
+      locked.push_back(std::string("leg_") + side + "_" + std::to_string(i) + "_joint");
+  for (const char* j : {"head_1_joint", "head_2_joint", "gripper_left_joint", "gripper_right_joint"})
+    locked.push_back(j);
+  return SystemModel::fromUrdfFile(BIMANUAL_TALOS_URDF, "gripper_right_base_link",
+                                   "gripper_left_base_link", TaskSpace::Spatial, ObjectModel{},
+                                   locked);
+}
+}  // namespace
+
+SystemModel talosSystemAt(const Eigen::VectorXd& q) {
+  const double m = 2.0, a = 0.3, b = 0.6, c = 0.2;  // [kg], box edges [m]
+  const Eigen::Matrix3d inertia =
+      Eigen::Vector3d(m * (b * b + c * c) / 12, m * (a * a + c * c) / 12, m * (a * a + b * b) / 12)
+          .asDiagonal();
+  SystemModel s = talosArms();
+  const auto [T_a, T_b] = s.handPoses(q);
+  Eigen::Matrix4d T_o = Eigen::Matrix4d::Identity();
+  T_o.topRightCorner<3, 1>() = 0.5 * (T_a.topRightCorner<3, 1>() + T_b.topRightCorner<3, 1>());
+  s.setObject(ObjectModel::fromPoses(m, inertia, T_o, T_a, T_b));
+  s.setReferenceConfiguration(q);
+  return s;
+}
+
+std::vector<Case> talosCases(int n_random, unsigned seed) {
+  Eigen::VectorXd q_hold(16);
+  q_hold << 0.0, 0.1, -0.2, 0.25, 0.2, -1.6, 0.3, -0.2, 0.1, 0.2, -0.25, -0.2, -1.6, -0.3, -0.2,
+      -0.1;
+  std::vector<Case> cases;
+  cases.push_back({"talos hold", talosSystemAt(q_hold), q_hold});
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(-0.2, 0.2);
+  for (int i = 0; i < n_random; ++i) {
+    Eigen::VectorXd q = q_hold;
+    for (Eigen::Index j = 0; j < q.size(); ++j) q[j] += u(rng);
+    cases.push_back({"talos random " + std::to_string(i), talosSystemAt(q), q});
+  }
+  return cases;
+}
+
 // --- states ---------------------------------------------------------------------------------------
 
 Eigen::MatrixXd randomSpd(int n, unsigned seed) {

@@ -57,6 +57,23 @@ SystemModel baxterSystemAt(const Eigen::VectorXd& q);
 /// The nominal configuration, then `n_random` configurations nominal + U(-0.3, 0.3) (seeded).
 std::vector<Case> baxterCases(int n_random = 3, unsigned seed = 20240607);
 
+/// True when the TALOS URDF (talos_reduced.urdf of example-robot-data) was found at configure
+/// time and exists.
+bool talosAvailable();
+/// TALOS's torso (2) and arms (2 x 7), legs, head and grippers locked at zero, grasp frames
+/// gripper_right_base_link (a) and gripper_left_base_link (b), spatial, holding a 2 kg box
+/// 0.3 x 0.6 x 0.2 m midway between the hands (world orientation) at q: closed at q. The same
+/// system as python's bench workload "talos".
+SystemModel talosSystemAt(const Eigen::VectorXd& q);
+/// The holding posture (torso, left arm, right arm) of the bench, then `n_random` configurations
+/// posture + U(-0.2, 0.2) (seeded).
+std::vector<Case> talosCases(int n_random = 2, unsigned seed = 20240611);
+
+#define BIMANUAL_REQUIRE_TALOS()                                                          \
+  if (!::bimanual::testing::talosAvailable())                                             \
+  GTEST_SKIP() << "the TALOS URDF of example-robot-data was not found at configure time " \
+                  "(set -DBIMANUAL_TALOS_URDF=<path>); skipping the TALOS test"
+
 #define BIMANUAL_REQUIRE_BAXTER()                                                          \
   if (!::bimanual::testing::baxterAvailable())                                             \
   GTEST_SKIP() << "the Baxter URDF of example-robot-data was not found at configure time " \

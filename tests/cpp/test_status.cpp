@@ -191,34 +191,41 @@ TEST(Status, SingularAtTheStretchedArm) {
 }
 
 // Once flagged, a configuration closer to the singularity stays flagged; far away it is Ok; and
-// whatever is Ok satisfies the closure constraint.
+// whatever is Ok satisfies the closure constraint. On both routes.
 TEST(Status, DetectionIsMonotoneInTheDistanceToTheSingularity) {
   const SystemModel s = singularSystem();
   const Eigen::VectorXd q_sing = singularQ(), d = direction(), v = Eigen::VectorXd::Zero(6);
   const ObjectReference ref = holdReference(s, q_sing);
-  for (int variant = 0; variant < 3; ++variant) {
-    SCOPED_TRACE(variant == 0 ? "torque cost" : variant == 1 ? "contact-force cost" : "model-free");
+  for (int variant = 0; variant < 6; ++variant) {
+    const Route route = variant < 3 ? Route::Structured : Route::Paper;
+    SCOPED_TRACE(std::string(variant % 3 == 0   ? "torque cost"
+                             : variant % 3 == 1 ? "contact-force cost"
+                                                : "model-free") +
+                 ", " + toString(route) + " route");
     ControllerSettings settings;
-    settings.cost = variant == 1 ? CostKind::ContactForce : CostKind::Torque;
+    settings.cost = variant % 3 == 1 ? CostKind::ContactForce : CostKind::Torque;
+    settings.route = route;
     Controller ctl(s, settings);
-    ModelFreeController mf(s);
+    ModelFreeSettings mf_settings;
+    mf_settings.controller.route = route;
+    ModelFreeController mf(s, mf_settings);
     bool flagged = false;
     int n_ok = 0, n_flagged = 0;
     for (double e = -1; e >= -15; e -= 0.25) {
       const double eps = std::pow(10.0, e);
       const Eigen::VectorXd q = q_sing + eps * d;
-      const Status st = variant < 2 ? ctl.tryStep(q, v, ref) : mf.tryStep(q, v, ref, v);
-      const StepReport& r = variant < 2 ? ctl.lastReport() : mf.lastReport();
+      const Status st = variant % 3 < 2 ? ctl.tryStep(q, v, ref) : mf.tryStep(q, v, ref, v);
+      const StepReport& r = variant % 3 < 2 ? ctl.lastReport() : mf.lastReport();
       if (flagged) {
         EXPECT_NE(st, Status::Ok) << "eps = " << eps << ": flagged farther away, Ok here";
       }
       if (st == Status::Ok) {
         ++n_ok;
-        const Eigen::VectorXd& tau = variant < 2 ? ctl.tau() : mf.tau();
+        const Eigen::VectorXd& tau = variant % 3 < 2 ? ctl.tau() : mf.tau();
         EXPECT_TRUE(tau.allFinite()) << "eps = " << eps;
         // What is Ok satisfies what it claims: J_g a_des + Jdot_g v = 0 (eq. (6) differentiated).
-        const Workspace& ws = variant < 2 ? ctl.workspace() : mf.base().workspace();
-        const Eigen::VectorXd& a = variant < 2 ? ctl.aDes() : mf.aDes();
+        const Workspace& ws = variant % 3 < 2 ? ctl.workspace() : mf.base().workspace();
+        const Eigen::VectorXd& a = variant % 3 < 2 ? ctl.aDes() : mf.aDes();
         const GraspJacobian& gj = ws.grasp_jacobian;
         const Eigen::VectorXd closure = gj.J_g * a + gj.Jdot_g_v;
         const double scale =
