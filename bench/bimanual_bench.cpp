@@ -18,9 +18,13 @@
 //
 // Methods (rows of the JSON):
 //   pinocchio_terms_cpp   computeRobotTerms alone: the unavoidable cost.
-//   bimanual_cpp          Controller::step (public API); solve = Controller::stepFromRobotTerms,
-//                         timed after Controller::computeRobotTerms on a second controller (tau
-//                         checked identical).
+//   bimanual_cpp          Controller::step (public API) on its default route (the structured
+//                         k x k route of structured_route.hpp when S is square and invertible);
+//                         solve = Controller::stepFromRobotTerms, timed after
+//                         Controller::computeRobotTerms on a second controller (tau checked
+//                         identical).
+//   bimanual_paper_route_cpp  the same with ControllerSettings::route = Route::Paper: the paper's
+//                         projector route of eqs. (10)-(12), (15), the reference.
 //   kkt_cpp               QP in x = (a, tau, lambda): arms' dynamics M a + h = S^T tau + J^T lambda
 //                         (nv rows), object's dynamics M_o (J_ob a + Jdot_ob v) + h_o = -G_o^T lambda
 //                         (k rows), and the motion a = a_des of eq. (21) (nv rows), under the same
@@ -29,6 +33,11 @@
 //   kkt_reduced_cpp       the same problem with a = a_des substituted: x = (tau, lambda).
 //   proxsuite_cpp         the (a, tau, lambda) QP with ProxSuite's dense solver, warm-started from
 //                         the previous step's solution.
+// The bimanual rows carry the route that ran ("route"), an analytic flop count of their solve
+// ("solve_flops", see solveFlops) and the achieved rate ("solve_gflops" = solve_flops / solve
+// time), and the ratios of the targets of the k x k route (issue 10): "step_over_terms" (whole
+// step / Pinocchio terms), "proxsuite_solve_over_solve", "kkt_solve_over_solve" and
+// "kkt_reduced_solve_over_solve" (their solve time / ours, same cost).
 // The grasp constraint J_g a + Jdot_g v = 0 is not repeated as rows: a_des satisfies it by
 // construction (eq. 21), and the repeated rows would make the equality matrix rank-deficient.
 #include <bimanual/bimanual.hpp>
@@ -208,6 +217,7 @@ struct Row {
   MatrixXd tau;  ///< (states, nu) from the last pass
   bool has_tau = true, has_solve = true;
   std::string note, skipped;
+  std::string route;  ///< "structured" or "paper" for the bimanual rows, else empty
   std::map<std::string, double> extra;
 };
 
@@ -409,14 +419,67 @@ struct TermsMethod : Method {
   VectorXd none;
 };
 
-/// Controller::step, the public API.
+/// Analytic flop count of the solve (everything after the Pinocchio terms) of one step, leading
+/// terms of each stage with n = nv, m = nv - k, for S = I, W = I, W_lambda = I (the bench's
+/// settings); a multiply-add counts 2, a Householder QR of an r x c matrix 2 r c^2 - 2 c^3 / 3,
+/// applying c reflectors of length ~r to a vector 4 r c, forming the r x r Q of c reflectors
+/// 4 r^2 c, a triangular solve of order c with p right-hand sides c^2 p.
+///   both routes:   J_g = J_a - G_ab J_b, J_ob = G_ob^-1 J_b       4 n k^2
+///                  QR of K^T (n x 2k), eq. (21)                    8 n k^2 - 16 k^3 / 3
+///                  closure J_g a + Jdot_g v                        2 n k
+///                  split of eq. (16)                               13 k^3 / 3 + 10 k^2
+///   structured:    a_des = Q [R^-T rhs; 0]                         8 n k + 4 k^2
+///                  b = M a + h + J_ob^T (M_o (J_ob a + ...) + h_o) 2 n^2 + 4 n k + 2 k^2
+///                  torque cost: Q_g^T (b - tau0), R_g^-1, J_g^T     6 n k + k^2
+///                  contact cost: QR of [I; -G_ab^T] (2k x k),       10 k^3 / 3 + 8 k^2 + 2 n k
+///                                 Q^T f, R^-1, J_g^T lambda_a
+///                  lambda_b of eq. (2)                             4 k^2
+///   paper's route: M_hat = M + J_ob^T M_o J_ob, h_hat              2 n^2 k + 2 n k^2 + 2 n k
+///                  projector: QR of J_g^T, Q_hat (n x n)           2 n k^2 + 4 n^2 k
+///                  a_des with Q (n x n) formed                      8 n^2 k + 4 n k
+///                  W^-1 A^T, QR of L^-1 A^T, A W^-1 A^T            2 n^2 m + 2 n m^2 + 2 n m^2
+///                  tau of eq. (10)                                 4 n^2 + 6 n m + 2 m^2
+///                  lambda of eqs. (12), (2)                        2 n^2 + 2 n k + k^2 + 6 k^2
+///                  contact cost: QR of J^T, Q (n x n), C,          8 n k^2 + 8 n^2 k + 4 n k^2
+///                  W_c = C^T C, alpha A^T A, Cholesky of W, b_tau  + 4 n^2 k + 2 n^2 m + n^3/3
+///                                                                  + 4 n^2
+double solveFlops(int n, int k, Cost cost, Route route) {
+  const double N = n, K = k, m = n - k;
+  double f = 4 * N * K * K + 8 * N * K * K - 16 * K * K * K / 3 + 2 * N * K +
+             13 * K * K * K / 3 + 10 * K * K;
+  if (route == Route::Structured) {
+    f += 8 * N * K + 4 * K * K + 2 * N * N + 4 * N * K + 2 * K * K + 4 * K * K;
+    f += cost == Cost::Torque ? 6 * N * K + K * K : 10 * K * K * K / 3 + 8 * K * K + 2 * N * K;
+  } else {
+    f += 2 * N * N * K + 2 * N * K * K + 2 * N * K + 2 * N * K * K + 4 * N * N * K +
+         8 * N * N * K + 4 * N * K + 2 * N * N * m + 4 * N * m * m + 4 * N * N + 6 * N * m +
+         2 * m * m + 2 * N * N + 2 * N * K + 7 * K * K;
+    if (cost == Cost::ContactForce)
+      f += 12 * N * K * K + 12 * N * N * K + 2 * N * N * m + N * N * N / 3 + 4 * N * N;
+  }
+  return f;
+}
+
+/// Controller::step, the public API, on the given route.
 struct ControllerMethod : Method {
-  ControllerMethod(const Workload& w, Cost cost) : controller(*w.system, settingsFor(w, cost)) {
-    row.method = "bimanual_cpp";
+  ControllerMethod(const Workload& w, Cost cost, Route route)
+      : controller(*w.system, routeSettings(w, cost, route)) {
+    row.method = route == Route::Paper ? "bimanual_paper_route_cpp" : "bimanual_cpp";
     row.cost = cost;
-    row.note =
-        "Controller::step (terms, eq. 21, eq. 10, eqs. 12, 2, 16); solve_us = "
-        "Controller::stepFromRobotTerms, timed after Controller::computeRobotTerms";
+    row.route = controller.activeRoute() == Route::Paper ? "paper" : "structured";
+    row.note = std::string("Controller::step (terms, eq. 21, eq. 10, eqs. 12, 2, 16) on the ") +
+               (controller.activeRoute() == Route::Paper
+                    ? "paper's route (projector P, eqs. 10-12, 15)"
+                    : "structured route (k x k least squares, one QR of K^T)") +
+               "; solve_us = Controller::stepFromRobotTerms, timed after "
+               "Controller::computeRobotTerms";
+    row.extra["solve_flops"] =
+        solveFlops(w.system->nv(), w.system->k(), cost, controller.activeRoute());
+  }
+  static ControllerSettings routeSettings(const Workload& w, Cost cost, Route route) {
+    ControllerSettings s = settingsFor(w, cost);
+    s.route = route;
+    return s;
   }
   const VectorXd& step(const State& st, Clock::time_point&) override {
     return controller.step(st.q, st.v, st.reference);
@@ -428,8 +491,9 @@ struct ControllerMethod : Method {
 /// terms), then Controller::stepFromRobotTerms (everything after them), timed apart. Its tau is
 /// checked against Controller::step's.
 struct SplitMethod : Method {
-  SplitMethod(const Workload& w, Cost cost) : controller(*w.system, settingsFor(w, cost)) {
-    row.method = "bimanual_cpp_split";
+  SplitMethod(const Workload& w, Cost cost, Route route)
+      : controller(*w.system, ControllerMethod::routeSettings(w, cost, route)) {
+    row.method = "split";
     row.cost = cost;
   }
   const VectorXd& step(const State& st, Clock::time_point& split) override {
@@ -536,8 +600,12 @@ std::vector<Row> runWorkload(const Workload& w, int repeats,
   std::vector<Row> skipped;
   if (wants("pinocchio_terms_cpp")) methods.push_back(std::make_unique<TermsMethod>(w));
   for (Cost cost : {Cost::Torque, Cost::ContactForce}) {
-    methods.push_back(std::make_unique<ControllerMethod>(w, cost));  // always: the reference
-    methods.push_back(std::make_unique<SplitMethod>(w, cost));
+    methods.push_back(std::make_unique<ControllerMethod>(w, cost, Route::Structured));  // reference
+    methods.push_back(std::make_unique<SplitMethod>(w, cost, Route::Structured));
+    if (wants("bimanual_paper_route_cpp")) {
+      methods.push_back(std::make_unique<ControllerMethod>(w, cost, Route::Paper));
+      methods.push_back(std::make_unique<SplitMethod>(w, cost, Route::Paper));
+    }
     if (wants("kkt_cpp")) methods.push_back(std::make_unique<KktMethod>(w, cost, false));
     if (wants("kkt_reduced_cpp")) methods.push_back(std::make_unique<KktMethod>(w, cost, true));
     if (wants("proxsuite_cpp")) {
@@ -556,9 +624,11 @@ std::vector<Row> runWorkload(const Workload& w, int repeats,
   std::vector<Row> rows;
   for (std::size_t i = 0; i < methods.size(); ++i) {
     Row& row = methods[i]->row;
-    if (row.method == "bimanual_cpp_split") {
+    if (row.method == "split") {
       Row& api = rows.back();  // the ControllerMethod just before
       api.solve_ns = row.solve_ns;
+      const double solve_ns = quantile(row.solve_ns, 0.5);
+      api.extra["solve_gflops"] = api.extra["solve_flops"] / solve_ns;  // flop / ns = GFLOP/s
       api.extra["decomposed_median_us"] = quantile(row.whole_ns, 0.5) * 1e-3;
       api.extra["decomposed_allocations_per_step"] =
           row.steps ? double(row.allocations) / row.steps : 0.0;
@@ -568,6 +638,22 @@ std::vector<Row> runWorkload(const Workload& w, int repeats,
     rows.push_back(std::move(row));
   }
   for (Row& r : skipped) rows.push_back(std::move(r));
+  // The target ratios of the k x k route, from this run's medians.
+  const auto median = [&](const std::string& method, Cost cost, bool solve) {
+    for (const Row& r : rows)
+      if (r.method == method && r.cost == cost && r.skipped.empty())
+        return quantile(solve ? r.solve_ns : r.whole_ns, 0.5);
+    return std::nan("");
+  };
+  for (Row& r : rows) {
+    if (r.method != "bimanual_cpp" && r.method != "bimanual_paper_route_cpp") continue;
+    const double solve = quantile(r.solve_ns, 0.5);
+    r.extra["step_over_terms"] =
+        quantile(r.whole_ns, 0.5) / median("pinocchio_terms_cpp", Cost::None, false);
+    r.extra["proxsuite_solve_over_solve"] = median("proxsuite_cpp", r.cost, true) / solve;
+    r.extra["kkt_solve_over_solve"] = median("kkt_cpp", r.cost, true) / solve;
+    r.extra["kkt_reduced_solve_over_solve"] = median("kkt_reduced_cpp", r.cost, true) / solve;
+  }
   return rows;
 }
 
@@ -603,6 +689,7 @@ void writeRow(std::ostream& o, const Row& row, const Row* reference) {
     return;
   }
   const bool has_solve = row.has_solve;
+  if (!row.route.empty()) o << ", \"route\": " << jsonString(row.route);
   o << ", \"median_us\": " << jsonNumber(quantile(row.whole_ns, 0.5) * 1e-3)
     << ", \"p10_us\": " << jsonNumber(quantile(row.whole_ns, 0.1) * 1e-3)
     << ", \"p90_us\": " << jsonNumber(quantile(row.whole_ns, 0.9) * 1e-3) << ", \"solve_us\": "
@@ -649,8 +736,8 @@ std::vector<std::string> split(const std::string& s, char sep) {
 int usage(const char* argv0) {
   std::cerr << "usage: " << argv0
             << " --workload FILE [--workload FILE ...] --out FILE.json [--tau-dir DIR] "
-               "[--repeats N] [--methods pinocchio_terms_cpp,bimanual_cpp,kkt_cpp,"
-               "kkt_reduced_cpp,proxsuite_cpp]\n";
+               "[--repeats N] [--methods pinocchio_terms_cpp,bimanual_cpp,"
+               "bimanual_paper_route_cpp,kkt_cpp,kkt_reduced_cpp,proxsuite_cpp]\n";
   return 2;
 }
 
@@ -660,8 +747,9 @@ int main(int argc, char** argv) {
   std::vector<std::string> workload_paths;
   std::string out_path, tau_dir;
   int repeats = 10;
-  std::vector<std::string> methods = {"pinocchio_terms_cpp", "bimanual_cpp", "kkt_cpp",
-                                      "kkt_reduced_cpp", "proxsuite_cpp"};
+  std::vector<std::string> methods = {"pinocchio_terms_cpp", "bimanual_cpp",
+                                      "bimanual_paper_route_cpp", "kkt_cpp", "kkt_reduced_cpp",
+                                      "proxsuite_cpp"};
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (i + 1 >= argc) return usage(argv[0]);
