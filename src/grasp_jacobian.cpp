@@ -16,23 +16,38 @@ GraspJacobian::GraspJacobian(const SystemModel& system) {
   tmp.setConstant(k, nan);
 }
 
+namespace {
+/// Eqs. (5)-(7) with the task dimension K known at compile time: the k x k maps times the
+/// k x nv hand Jacobians as fixed-row products.
+template <int K>
+void graspJacobianFixed(const RobotTerms& robot, const GraspMap& g, GraspJacobian& gj) {
+  using MatK = Eigen::Matrix<double, K, K>;
+  using VecK = Eigen::Matrix<double, K, 1>;
+  const MatK G_ab = gj.G_ab, Gdot_ab = gj.Gdot_ab, G_ob_inv = g.G_ob_inv, Gdot_ob = g.Gdot_ob;
+  // Eq. (7): J_g = J_a - G_ab J_b (coefficient-based products: no GEMM blocking buffers), and
+  // its drift Jdot_g v.
+  gj.J_g = robot.J_a;
+  gj.J_g.noalias() -= G_ab.lazyProduct(robot.J_b);
+  VecK drift = robot.Jdot_a_v;
+  drift.noalias() -= Gdot_ab * VecK(robot.v_b);
+  drift.noalias() -= G_ab * VecK(robot.Jdot_b_v);
+  gj.Jdot_g_v = drift;
+  // Eq. (5) and its derivative: vdot_o = G_ob^-1 J_b a + G_ob^-1 (Jdot_b - Gdot_ob G_ob^-1 J_b) v.
+  gj.J_ob.noalias() = G_ob_inv.lazyProduct(robot.J_b);
+  const VecK tmp = VecK(robot.Jdot_b_v) - Gdot_ob * VecK(g.v_o);
+  gj.tmp = tmp;
+  gj.Jdot_ob_v = G_ob_inv * tmp;
+}
+}  // namespace
+
 void computeGraspJacobian(const SystemModel& system, const RobotTerms& robot, const GraspMap& g,
                           GraspJacobian& gj) {
   const TaskSpace space = system.taskSpace();
   // G_oa G_ob^-1 = [[I, [p_{o/a} - p_{o/b}]x], [0, I]] (the paper's remark in section III-C).
   leverMap(space, g.p_oa - g.p_ob, gj.G_ab);
   leverMapRate(space, g.pdot_oa - g.pdot_ob, gj.Gdot_ab);
-  // Eq. (7).
-  gj.J_g = robot.J_a;
-  gj.J_g.noalias() -= gj.G_ab * robot.J_b;
-  gj.Jdot_g_v = robot.Jdot_a_v;
-  gj.Jdot_g_v.noalias() -= gj.Gdot_ab * robot.v_b;
-  gj.Jdot_g_v.noalias() -= gj.G_ab * robot.Jdot_b_v;
-  // Eq. (5) and its derivative: vdot_o = G_ob^-1 J_b a + G_ob^-1 (Jdot_b - Gdot_ob G_ob^-1 J_b) v.
-  gj.J_ob.noalias() = g.G_ob_inv * robot.J_b;
-  gj.tmp = robot.Jdot_b_v;
-  gj.tmp.noalias() -= g.Gdot_ob * g.v_o;
-  gj.Jdot_ob_v.noalias() = g.G_ob_inv * gj.tmp;
+  if (space == TaskSpace::Spatial) return graspJacobianFixed<6>(robot, g, gj);
+  return graspJacobianFixed<3>(robot, g, gj);
 }
 
 }  // namespace bimanual

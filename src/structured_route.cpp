@@ -16,6 +16,24 @@ const char* toString(Route route) {
 
 // --- Householder kernels ------------------------------------------------------------------------
 
+
+namespace {
+/// x <- H x for H = I - tau [1; v] [1; v]^T, v of length m, x of length m + 1 (raw storage).
+inline void applyReflector(const double* v, Eigen::Index m, double tau, double* x) {
+  if (tau == 0) return;
+  double s0 = x[0], s1 = 0;
+  Eigen::Index i = 0;
+  for (; i + 1 < m; i += 2) {
+    s0 += v[i] * x[i + 1];
+    s1 += v[i + 1] * x[i + 2];
+  }
+  if (i < m) s0 += v[i] * x[i + 1];
+  const double s = tau * (s0 + s1);
+  x[0] -= s;
+  for (i = 0; i < m; ++i) x[i + 1] -= s * v[i];
+}
+}  // namespace
+
 void householderQrInPlace(Eigen::Ref<Eigen::MatrixXd> A, Eigen::Ref<Eigen::VectorXd> hcoeffs) {
   // Column j: x = A(j:, j) -> beta e_1 by H_j = I - tau v v^T, v = [1; x_tail / (x_0 - beta)],
   // beta = -sign(x_0) |x|, tau = (beta - x_0) / beta (Eigen's makeHouseholder), then H_j applied
@@ -38,37 +56,28 @@ void householderQrInPlace(Eigen::Ref<Eigen::MatrixXd> A, Eigen::Ref<Eigen::Vecto
     A(j, j) = beta;
     hcoeffs[j] = tau;
     if (tau == 0) continue;
-    for (Eigen::Index l = j + 1; l < cols; ++l) {
-      auto col = A.col(l);
-      const double s = tau * (col[j] + tail.dot(col.tail(m)));
-      col[j] -= s;
-      col.tail(m) -= s * tail;
-    }
+    // H_j on the columns right of j, column by column on raw storage (the sizes are small:
+    // the per-call overhead of an expression is of the order of the arithmetic).
+    const Eigen::Index stride = A.outerStride();
+    for (Eigen::Index l = j + 1; l < cols; ++l)
+      applyReflector(tail.data(), m, tau, A.data() + l * stride + j);
   }
 }
-
-namespace {
-inline void applyReflector(const Eigen::Ref<const Eigen::MatrixXd>& QR, double tau,
-                           Eigen::Index j, Eigen::Ref<Eigen::VectorXd> x) {
-  if (tau == 0) return;
-  const Eigen::Index m = QR.rows() - j - 1;
-  const auto v = QR.col(j).tail(m);
-  const double s = tau * (x[j] + v.dot(x.tail(m)));
-  x[j] -= s;
-  x.tail(m) -= s * v;
-}
-}  // namespace
 
 void applyQTranspose(const Eigen::Ref<const Eigen::MatrixXd>& QR,
                      const Eigen::Ref<const Eigen::VectorXd>& hcoeffs, int count,
                      Eigen::Ref<Eigen::VectorXd> x) {
-  for (int j = 0; j < count; ++j) applyReflector(QR, hcoeffs[j], j, x);  // Q^T = H_{c-1}...H_0
+  const Eigen::Index rows = QR.rows(), stride = QR.outerStride();
+  for (int j = 0; j < count; ++j)  // Q^T = H_{count-1} ... H_0
+    applyReflector(QR.data() + j * stride + j + 1, rows - j - 1, hcoeffs[j], x.data() + j);
 }
 
 void applyQ(const Eigen::Ref<const Eigen::MatrixXd>& QR,
             const Eigen::Ref<const Eigen::VectorXd>& hcoeffs, int count,
             Eigen::Ref<Eigen::VectorXd> x) {
-  for (int j = count - 1; j >= 0; --j) applyReflector(QR, hcoeffs[j], j, x);
+  const Eigen::Index rows = QR.rows(), stride = QR.outerStride();
+  for (int j = count - 1; j >= 0; --j)
+    applyReflector(QR.data() + j * stride + j + 1, rows - j - 1, hcoeffs[j], x.data() + j);
 }
 
 // --- construction -------------------------------------------------------------------------------

@@ -14,7 +14,7 @@ struct ForceDecomposition {
   Eigen::VectorXd lambda_m;  ///< (2k) motion-inducing part
   Eigen::VectorXd lambda_s;  ///< (2k) squeeze part
   Eigen::MatrixXd GtG;       ///< (k, k) G_o^T G_o
-  Eigen::LLT<Eigen::MatrixXd> GtG_llt;
+  Eigen::LLT<Eigen::MatrixXd> GtG_llt;  ///< its Cholesky (k other than 3 and 6 only)
   Eigen::VectorXd net;       ///< (k) G_o^T lambda (minus the wrench the hands apply on the object)
   Eigen::VectorXd y;         ///< (k) scratch
 };
