@@ -23,7 +23,7 @@ void decomposeFixed(const Eigen::Ref<const Eigen::MatrixXd>& G_o,
   using VecK = Eigen::Matrix<double, K, 1>;
   const MatG G = G_o;
   const Eigen::Matrix<double, 2 * K, 1> l = lambda;
-  const Eigen::Matrix<double, K, K> GtG = G.transpose() * G;
+  const Eigen::Matrix<double, K, K> GtG = G.transpose().lazyProduct(G);  // no GEMM kernel
   const VecK net = G.transpose() * l;
   const Eigen::LLT<Eigen::Matrix<double, K, K>> llt(GtG);
   const VecK y = llt.solve(net);
