@@ -225,12 +225,47 @@ void torqueCostOnFamily(const StructuredSetup& setup, const Eigen::Ref<const Eig
   applyInverseActuation(setup, u, tau);
 }
 
+namespace {
+/// W_lambda = I with k known at compile time: the normal equations of the least squares,
+/// (I + G_ab G_ab^T) lambda_a = G_ab g. E = [I; -G_ab^T] has singular values in
+/// [1, (1 + |G_ab|^2)^(1/2)], so E^T E = I + G_ab G_ab^T has condition number at most
+/// 1 + |G_ab|^2 (about 3 for grasp points 1 m apart), whatever the arms' configuration: its
+/// Cholesky loses nothing to the squaring, unlike J_g W J_g^T. The "R" of the record is the
+/// Cholesky factor (E^T E = R^T R, R upper), so the rank test reads the same diagonal.
+template <int K>
+bool contactForceNormalEquations(const Eigen::Ref<const Eigen::MatrixXd>& G_ab,
+                                 const Eigen::Ref<const Eigen::MatrixXd>& G_ob_inv,
+                                 const Eigen::Ref<const Eigen::VectorXd>& w_o,
+                                 double rank_tolerance, StructuredRoute& r,
+                                 Eigen::Ref<Eigen::VectorXd> lambda_a) {
+  using MatK = Eigen::Matrix<double, K, K>;
+  using VecK = Eigen::Matrix<double, K, 1>;
+  const MatK Gab = G_ab, Gobi = G_ob_inv;
+  const VecK g = -(Gobi.transpose() * VecK(w_o));  // lambda_b = -G_ab^T lambda_a + g, eq. (2)
+  MatK N = Gab.lazyProduct(Gab.transpose());
+  N.diagonal().array() += 1.0;
+  const Eigen::LLT<MatK> llt(N);
+  r.E.topRows(K) = llt.matrixU();
+  r.E.bottomRows(K).setZero();
+  r.E_rank = llt.info() == Eigen::Success
+                 ? qrDiagonalRank(r.E, rank_tolerance, r.E_min_abs_diag_R, r.E_max_abs_diag_R)
+                 : 0;
+  if (r.E_rank < K) return false;
+  lambda_a = llt.solve(Gab * g);
+  return true;
+}
+}  // namespace
+
 bool contactForceCostOnFamily(const StructuredSetup& setup,
                               const Eigen::Ref<const Eigen::MatrixXd>& G_ab,
                               const Eigen::Ref<const Eigen::MatrixXd>& G_ob_inv,
                               const Eigen::Ref<const Eigen::VectorXd>& w_o, double rank_tolerance,
                               StructuredRoute& r, Eigen::Ref<Eigen::VectorXd> lambda_a) {
   const Eigen::Index k = G_ab.rows();
+  if (setup.W_lambda_identity && k == 6)
+    return contactForceNormalEquations<6>(G_ab, G_ob_inv, w_o, rank_tolerance, r, lambda_a);
+  if (setup.W_lambda_identity && k == 3)
+    return contactForceNormalEquations<3>(G_ab, G_ob_inv, w_o, rank_tolerance, r, lambda_a);
   // g = -G_ob^-T w_o: lambda_b = -G_ab^T lambda_a + g, the object's eq. (2).
   r.kv.noalias() = -G_ob_inv.transpose() * w_o;
   if (setup.W_lambda_identity) {

@@ -18,7 +18,9 @@
 ///   lambda_b = -G_ob^-T (G_oa^T lambda_a + w_o),   w_o = M_o (J_ob a + Jdot_ob v) + h_o,
 /// so lambda is affine in lambda_a, lambda = E lambda_a + f, E = [I; -G_ab^T], f = [0; -G_ob^-T w_o],
 /// and the optimum is the k-dimensional least squares min |L_lambda^T (E lambda_a + f)|,
-/// W_lambda = L_lambda L_lambda^T (no alpha A^T A regularisation: E has full column rank).
+/// W_lambda = L_lambda L_lambda^T (no alpha A^T A regularisation: E has full column rank). For
+/// W_lambda = I it is solved by its normal equations (I + G_ab G_ab^T) lambda_a = G_ab g, whose
+/// condition number is bounded by the grasp geometry alone (1 + |G_ab|^2); otherwise by a QR.
 ///
 /// Eq. (21) factors K = [J_g; J_ob] (2k x nv) as K^T = Q [R; 0] (Householder vectors kept, Q never
 /// formed); the first k columns of that QR are the QR of J_g^T, reused for the torque cost when
@@ -104,7 +106,8 @@ struct StructuredRoute {
   Eigen::VectorXd B_hcoeffs;
   double B_min_abs_diag_R = 0, B_max_abs_diag_R = 0;
   int B_rank = 0;
-  /// (2k, k) QR of L_lambda^T E for the contact-force cost, its coefficients and rank test.
+  /// (2k, k) QR of L_lambda^T E for the contact-force cost, its coefficients and rank test (for
+  /// W_lambda = I and k = 3, 6: the Cholesky factor R of E^T E = R^T R on top, zeros below).
   Eigen::MatrixXd E;
   Eigen::VectorXd E_hcoeffs;
   double E_min_abs_diag_R = 0, E_max_abs_diag_R = 0;
