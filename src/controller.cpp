@@ -8,6 +8,7 @@
 #include <cmath>
 #include <limits>
 #include <sstream>
+#include <utility>
 
 namespace bimanual {
 
@@ -41,12 +42,16 @@ ControllerSettings completeSettings(const SystemModel& s, ControllerSettings c) 
   detail::checkWeight(c.gains.Kp, k, "kp");
   detail::checkWeight(c.gains.Kd, k, "kd");
   detail::checkVector(c.gains.q_posture, s.nq(), "q_posture", "model.nq");
-  if (!(std::isfinite(c.gains.posture_kp) && c.gains.posture_kp >= 0))
-    throw InvalidArgument("posture_kp: expected a finite number >= 0, got " +
-                          detail::fmt(c.gains.posture_kp));
-  if (!(std::isfinite(c.gains.posture_kd) && c.gains.posture_kd >= 0))
-    throw InvalidArgument("posture_kd: expected a finite number >= 0, got " +
-                          detail::fmt(c.gains.posture_kd));
+  for (const auto& [gain, name] : {std::pair{c.gains.posture_kp, "posture_kp"},
+                                    std::pair{c.gains.posture_kd, "posture_kd"}}) {
+    if (!(std::isfinite(gain) && gain >= 0))
+      throw InvalidArgument(std::string(name) + ": expected a finite number >= 0, got " +
+                            detail::fmt(gain));
+    if (gain > kInputBound)
+      throw InvalidArgument(std::string(name) + ": expected a number <= " +
+                            detail::fmt(kInputBound) +
+                            " (larger values overflow the dynamics), got " + detail::fmt(gain));
+  }
   if (c.gains.posture_kp > 0 && s.nq() != s.nv())
     throw InvalidArgument("posture_kp: the posture task needs nq == nv, got nq = " +
                           std::to_string(s.nq()) + ", nv = " + std::to_string(s.nv()));
@@ -354,13 +359,14 @@ const Eigen::VectorXd& Controller::computeTorque(const Eigen::Ref<const Eigen::V
   if (!detail::tryCheckVector(a_des, system_->nv(), "a_des", "model.nv", report_))
     throwIfFailed(report_);
   a_des_ = a_des;
-  if (!torque(report_)) throwIfFailed(report_);
+  // The caller's a_des must satisfy the closure too: eq. (10) gives a torque for it either way,
+  // one that would not realise it on the closed chain.
+  if (!checkClosure(a_des_, report_) || !torque(report_)) throwIfFailed(report_);
   return ws_.inverse_dynamics.tau;
 }
 
-bool Controller::checkClosure(StepReport& r) {
+bool Controller::checkClosure(const Eigen::VectorXd& a, StepReport& r) {
   const GraspJacobian& gj = ws_.grasp_jacobian;
-  const Eigen::VectorXd& a = ws_.task.a_des;
   // O(nk): r = J_g a + Jdot_g v, scale = |J_g|_inf |a|_inf + |Jdot_g v|_inf.
   closure_ = gj.Jdot_g_v;
   closure_.noalias() += gj.J_g * a;
@@ -397,7 +403,7 @@ Status Controller::stepFromRobotTermsNoThrow(const ObjectReference& reference,
       !termsFromRobotTerms(report_) || !desiredAcceleration(reference, report_))
     return fail(report_);
   a_des_ = ws_.task.a_des;
-  if (!checkClosure(report_) || !torque(report_)) return fail(report_);
+  if (!checkClosure(ws_.task.a_des, report_) || !torque(report_)) return fail(report_);
   return Status::Ok;
 }
 

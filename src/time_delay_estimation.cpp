@@ -126,7 +126,7 @@ Status ModelFreeController::tryStep(const Eigen::Ref<const Eigen::VectorXd>& q,
   base_.report_ = StepReport{};
   base_.robotTerms(q, v);
   if (!base_.termsFromRobotTerms(report_) || !base_.desiredAcceleration(reference, report_) ||
-      !base_.checkClosure(report_))
+      !base_.checkClosure(base_.ws_.task.a_des, report_))
     return fail();
   if (!(structured ? structuredTorque() : paperTorque())) return fail();
   const bool tau_ok = tau_.allFinite();

@@ -120,8 +120,9 @@ class Controller {
   const Eigen::VectorXd& stepFromRobotTerms(const ObjectReference& reference);
   /// Eq. (21) at the state of the last computeTerms.
   const Eigen::VectorXd& computeDesiredAcceleration(const ObjectReference& reference);
-  /// Eqs. (10), (12), (2), (16) [and (14)-(15) for the contact-force cost] for a_des. No
-  /// closure check: a_des is the caller's.
+  /// Eqs. (10), (12), (2), (16) [and (14)-(15) for the contact-force cost] for the caller's
+  /// a_des, which must satisfy the closure J_g a_des + Jdot_g v = 0 (the check of a step;
+  /// SingularConfiguration naming a_des otherwise).
   const Eigen::VectorXd& computeTorque(const Eigen::Ref<const Eigen::VectorXd>& a_des);
   /// One control step: computeTerms, computeDesiredAcceleration, computeTorque (as
   /// computeRobotTerms, stepFromRobotTerms). Returns tau.
@@ -173,7 +174,7 @@ class Controller {
   bool structuredTorque(StepReport& report);  // the same on the family S^T tau = b - J_g^T lambda
   bool structured() const { return active_route_ == Route::Structured; }
   /// Closure of ws_.task.a_des: |J_g a + Jdot_g v| small relative to its terms.
-  bool checkClosure(StepReport& report);
+  bool checkClosure(const Eigen::VectorXd& a, StepReport& report);
   Status stepFromRobotTermsNoThrow(const ObjectReference& reference, bool reference_checked);
   Status fail(StepReport& report);  // poisons the outputs with NaN, returns report.status
   void computeTermsFromRobotTerms();

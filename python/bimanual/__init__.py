@@ -18,6 +18,7 @@ from bimanual._core import (
     ObjectModel,
     ObjectReference,
     PlanarPaperParameters,
+    Route,
     SingularConfigurationError,
     Status,
     StepReport,

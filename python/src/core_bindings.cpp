@@ -61,6 +61,7 @@ PyObject* newException(nb::module_& m, const char* name, PyObject* bases, const 
 const char* kSystemWhat = "a bimanual.SystemModel";
 const char* kObjectWhat = "a bimanual.ObjectModel";
 const char* kTaskSpaceWhat = "a bimanual.TaskSpace (TaskSpace.PLANAR or TaskSpace.SPATIAL)";
+const char* kRouteWhat = "a bimanual.Route (Route.STRUCTURED or Route.PAPER)";
 const char* kCostWhat = "a bimanual.CostKind (CostKind.TORQUE or CostKind.CONTACT_FORCE)";
 
 const SystemModel& systemArg(nb::handle x, const char* name) {
@@ -340,6 +341,13 @@ NB_MODULE(_core, m) {
   nb::enum_<CostKind>(m, "CostKind", "Cost that resolves the torque redundancy.")
       .value("TORQUE", CostKind::Torque, "1/2 tau^T W_tau tau + b_tau^T tau, eq. (13)")
       .value("CONTACT_FORCE", CostKind::ContactForce, "1/2 lambda^T W_lambda lambda, eqs. (14)-(15)");
+  nb::enum_<Route>(m, "Route", "How a controller computes eqs. (10)-(15).")
+      .value("STRUCTURED", Route::Structured,
+             "the k-dimensional route (S square and invertible): tau = S^-T (b - J_g^T lambda_a), "
+             "one QR of K^T; the default")
+      .value("PAPER", Route::Paper,
+             "the paper's projector route, eqs. (10)-(12), (15): the reference, and the route of "
+             "an underactuated S");
   nb::enum_<InitialEstimate>(m, "InitialEstimate",
                              "H of the model-free controller before its first delayed estimate "
                              "(eq. 19) exists; by name 'zero' or 'static_hold'.")
@@ -646,7 +654,8 @@ NB_MODULE(_core, m) {
           [](Controller* self, nb::handle system_in, nb::handle cost,
              std::optional<ArrayLike> W_tau, std::optional<ArrayLike> b_tau,
              std::optional<ArrayLike> W_lambda, ArrayLike kp, ArrayLike kd, ArrayLike posture_kp,
-             ArrayLike posture_kd, std::optional<ArrayLike> q_posture, ArrayLike rank_tolerance) {
+             ArrayLike posture_kd, std::optional<ArrayLike> q_posture, ArrayLike rank_tolerance,
+             nb::handle route) {
             const SystemModel& system = systemArg(system_in, "system");
             const std::string nu = std::to_string(system.nu()), k2 = std::to_string(2 * system.k());
             ControllerSettings s;
@@ -673,16 +682,22 @@ NB_MODULE(_core, m) {
                          "a configuration of shape (" + std::to_string(system.nq()) + ",)");
             }
             s.rank_tolerance = numberArg(rank_tolerance, "rank_tolerance");
+            s.route = enumArg<Route>(route, "route", kRouteWhat);
             new (self) Controller(system, s);
           },
           "system"_a.none(), nb::kw_only(), "cost"_a.none() = CostKind::Torque, "W_tau"_a = nb::none(),
           "b_tau"_a = nb::none(), "W_lambda"_a = nb::none(), "kp"_a = 100.0, "kd"_a = 20.0,
           "posture_kp"_a = 0.0, "posture_kd"_a = 0.0, "q_posture"_a = nb::none(),
-          "rank_tolerance"_a = 1e-9,
+          "rank_tolerance"_a = 1e-9, "route"_a.none() = Route::Structured,
           "cost: CostKind.TORQUE (W_tau (nu, nu), b_tau (nu); default identity, zero) or "
           "CostKind.CONTACT_FORCE (W_lambda (2k, 2k), default identity). kp, kd: object PD gains "
           "of eq. (21), numbers or (k, k) matrices. posture_kp, posture_kd, q_posture: joint "
-          "posture in the null space of the object task (nv > 2k).")
+          "posture in the null space of the object task (nv > 2k). route: Route.STRUCTURED (the "
+          "k-dimensional route where S is square and invertible, else the paper's) or "
+          "Route.PAPER (eqs. (10)-(12), (15) as printed, the reference); both give the same tau "
+          "and forces.")
+      .def_prop_ro("active_route", &Controller::activeRoute,
+                   "the route the steps take (Route.PAPER for an underactuated S)")
       .def_prop_ro("system", &Controller::system, nb::rv_policy::copy)
       .def(
           "compute_terms",
@@ -799,7 +814,7 @@ NB_MODULE(_core, m) {
           "__init__",
           [](ModelFreeController* self, nb::handle system_in, ArrayLike delay_steps,
              std::optional<ArrayLike> W_tau, ArrayLike kp, ArrayLike kd, ArrayLike rank_tolerance,
-             nb::handle initial_estimate) {
+             nb::handle initial_estimate, nb::handle route) {
             const SystemModel& rough_system = systemArg(system_in, "rough_system");
             ModelFreeSettings s;
             s.delay_steps = intArg(delay_steps, "delay_steps", 1, kMaxDelaySteps,
@@ -813,11 +828,12 @@ NB_MODULE(_core, m) {
             s.controller.gains.Kp = gainMatrix(kp, rough_system.k(), "kp");
             s.controller.gains.Kd = gainMatrix(kd, rough_system.k(), "kd");
             s.controller.rank_tolerance = numberArg(rank_tolerance, "rank_tolerance");
+            s.controller.route = enumArg<Route>(route, "route", kRouteWhat);
             new (self) ModelFreeController(rough_system, s);
           },
           "rough_system"_a.none(), nb::kw_only(), "delay_steps"_a = 1, "W_tau"_a = nb::none(),
           "kp"_a = 100.0, "kd"_a = 20.0, "rank_tolerance"_a = 1e-9,
-          "initial_estimate"_a.none() = "zero",
+          "initial_estimate"_a.none() = "zero", "route"_a.none() = Route::Structured,
           "rough_system carries the rough object (rough_object_midway). The delay L is "
           "delay_steps control periods. initial_estimate: H until the first delayed estimate "
           "exists, 'zero' (default, the paper) or 'static_hold' (the rough model's static-hold "
@@ -856,6 +872,7 @@ NB_MODULE(_core, m) {
       .def_prop_ro("estimate", [](const ModelFreeController& c) { return Vec(c.estimate()); },
                    "(nu) H(t - L) used in the last step, eq. (19)")
       .def_prop_ro("estimate_ready", &ModelFreeController::estimateReady)
+      .def_prop_ro("active_route", &ModelFreeController::activeRoute)
       .def_prop_ro("delay_steps", &ModelFreeController::delaySteps)
       .def_prop_ro("initial_estimate",
                    [](const ModelFreeController& c) {

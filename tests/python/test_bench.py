@@ -125,7 +125,7 @@ def test_readme_section_between_markers(tmp_path):
     assert text.startswith("# title\n\nbefore\n" + output.BEGIN_MARKER)
     assert text.endswith(output.END_MARKER + "\nafter\n")
     assert "Test CPU" in text and "pin 4.1.0" in text
-    assert "| planar (n=6, k=3) | **bimanual, C++** | 4.0 |" in text
+    assert "| planar (n=6, k=3) | **bimanual, C++** (k × k route) | 4.0 |" in text
     assert "16.0 (4.00x)" in text
     assert "TSID: not measured (TSID is not configured)" in text
     readme.write_text("no markers here\n")

@@ -352,11 +352,19 @@ def test_stretched_arms_are_singular():
     mf = bimanual.ModelFreeController(system)
     with pytest.raises(bimanual.SingularConfigurationError, match=r"rank"):
         mf.step(Q_STRETCHED, np.zeros(6), z, ZERO3, ZERO3, np.zeros(6))
-    force = bimanual.Controller(system, cost=bimanual.CostKind.CONTACT_FORCE)
+    # The paper's contact-force cost, eqs. (14)-(15), reads lambda from tau through J, which has
+    # rank 4 < 2k here; the structured route parametrises the torques by lambda_a itself and
+    # needs no rank of J: a torque for a = 0 exists and is found.
+    force = bimanual.Controller(system, cost=bimanual.CostKind.CONTACT_FORCE, route=bimanual.Route.PAPER)
     force.compute_terms(Q_STRETCHED, np.zeros(6))
     with pytest.raises(bimanual.SingularConfigurationError,
                        match=r"^hand Jacobian J = \[J_a; J_b\]: smallest \|diag\(R\)\| = \S+ <= rank_tolerance"):
         force.torque(np.zeros(6))
+    structured = bimanual.Controller(system, cost=bimanual.CostKind.CONTACT_FORCE)
+    assert structured.active_route == bimanual.Route.STRUCTURED
+    structured.compute_terms(Q_STRETCHED, np.zeros(6))
+    tau = structured.torque(np.zeros(6))
+    assert np.all(np.isfinite(tau)) and np.all(np.isfinite(structured.lambda_c))
 
 
 def test_singular_grasp_jacobian():

@@ -92,8 +92,84 @@ def format_table(doc: dict) -> str:
     if tsid:
         lines.append("tsid_python solves a comparable-size problem (both hands as rigid contacts "
                      "with the world, no object), not the same one: its tau is not compared.")
+    lines += target_lines(doc)
     lines += terms_lines(doc.get("terms_algorithms"))
     return "\n".join(lines)
+
+
+#: The targets of the k x k route: (name, text, function of the rows of one robot and cost that
+#: gives the measured value, comparison, target).
+TARGETS = (
+    ("step_over_terms", "step/terms", "<=", 1.5),
+    ("proxsuite_over_solve", "ProxSuite solve/ours", ">=", 20.0),
+    ("kkt_over_solve", "KKT (τ, λ) solve/ours", ">=", 5.0),
+    ("python_minus_cpp_us", "Python − C++ [µs]", "<=", 10.0),
+    ("allocations", "allocs/step", "<=", 0.0),
+)
+
+
+def target_values(doc: dict) -> list:
+    """One dict per (robot, cost) with bimanual_cpp: each target's measured value, its target,
+    and whether it is met (None where a row is missing)."""
+    rows = [r for r in doc["rows"] if not r.get("skipped") and r.get("median_us") is not None]
+
+    def find(robot, method, cost):
+        return next((r for r in rows if r["robot"] == robot and r["method"] == method
+                     and r["cost"] == cost), None)
+
+    out = []
+    for ours in (r for r in rows if r["method"] == "bimanual_cpp"):
+        robot, cost = ours["robot"], ours["cost"]
+        terms, qp = find(robot, "pinocchio_terms_cpp", None), find(robot, "proxsuite_cpp", cost)
+        kkt, py = find(robot, "kkt_reduced_cpp", cost), find(robot, "bimanual_python", cost)
+        solve = ours.get("solve_us")
+        values = {
+            "step_over_terms": ours["median_us"] / terms["median_us"] if terms else None,
+            "proxsuite_over_solve": qp["solve_us"] / solve if qp and qp.get("solve_us") and solve else None,
+            "kkt_over_solve": kkt["solve_us"] / solve if kkt and kkt.get("solve_us") and solve else None,
+            "python_minus_cpp_us": py["median_us"] - ours["median_us"] if py else None,
+            "allocations": ours.get("allocations_per_step"),
+        }
+        entry = {"robot": robot, "n": ours["n"], "cost": cost, "targets": {}}
+        for name, _, op, target in TARGETS:
+            x = values[name]
+            met = None if x is None else (x <= target if op == "<=" else x >= target)
+            entry["targets"][name] = {"value": x, "target": target, "op": op, "met": met}
+        out.append(entry)
+    return out
+
+
+def _target_text(t: dict) -> str:
+    x, target, op, met = t["value"], t["target"], t["op"], t["met"]
+    if x is None:
+        return "–"
+    shown = f"{x:.2f}" if abs(x) < 100 else f"{x:.0f}"
+    if met:
+        return f"{shown} (met)"
+    if target == 0:
+        return f"{shown} (missed)"
+    by = (x / target - 1) if op == "<=" else (target / x - 1)
+    return f"{shown} (missed by {100 * by:.0f} %)"
+
+
+def target_lines(doc: dict) -> list:
+    """The targets of the k x k route as a table: value, and met or missed by how much."""
+    entries = target_values(doc)
+    if not entries:
+        return []
+    head = ("robot", "cost") + tuple(f"{text} ({op} {target:g})" for _, text, op, target in TARGETS)
+    table = [head] + [(e["robot"], e["cost"]) + tuple(_target_text(e["targets"][name])
+                                                       for name, *_ in TARGETS) for e in entries]
+    widths = [max(len(row[i]) for row in table) for i in range(len(head))]
+    lines = ["", "Targets of the k x k route, from the rows above: the whole C++ step over the "
+                 "Pinocchio terms alone, ProxSuite's and the dense KKT's solve over ours, one Python "
+                 "call minus the C++ step, heap allocations per C++ step:", ""]
+    for j, row in enumerate(table):
+        lines.append("  ".join(c.ljust(widths[i]) if i < 2 else c.rjust(widths[i])
+                               for i, c in enumerate(row)).rstrip())
+        if j == 0:
+            lines.append("  ".join("-" * wd for wd in widths))
+    return lines
 
 
 def terms_lines(terms: dict | None) -> list:
@@ -129,7 +205,8 @@ def terms_lines(terms: dict | None) -> list:
 
 README_METHODS = {
     "pinocchio_terms_cpp": "Pinocchio terms alone (C++)",
-    "bimanual_cpp": "**bimanual, C++**",
+    "bimanual_cpp": "**bimanual, C++** (k × k route)",
+    "bimanual_paper_route_cpp": "bimanual, C++, the paper's route (eqs. 10–12, 15)",
     "bimanual_python": "bimanual, one Python call",
     "kkt_cpp": "dense KKT in (q̈, τ, λ) (Eigen LU, C++)",
     "kkt_reduced_cpp": "dense KKT in (τ, λ), q̈ = q̈_des (C++)",
@@ -236,8 +313,11 @@ def plot_scaling(doc: dict, path: Path) -> Path | None:
     import matplotlib.pyplot as plt
 
     series = [
-        ("bimanual_cpp", "torque", "bimanual C++, torque cost", "C0", "-"),
-        ("bimanual_cpp", "contact_force", "bimanual C++, contact-force cost", "C0", "--"),
+        ("bimanual_cpp", "torque", "bimanual C++ (k x k route), torque cost", "C0", "-"),
+        ("bimanual_cpp", "contact_force", "bimanual C++ (k x k route), contact-force cost", "C0", "--"),
+        ("bimanual_paper_route_cpp", "torque", "bimanual C++, paper's route, torque", "C4", "-"),
+        ("bimanual_paper_route_cpp", "contact_force", "bimanual C++, paper's route, contact force",
+         "C4", "--"),
         ("bimanual_python", "torque", "bimanual, Python call", "C0", ":"),
         ("pinocchio_terms_cpp", None, "Pinocchio terms alone", "k", "-"),
         ("kkt_reduced_cpp", "torque", "dense KKT in (τ, λ)", "C2", "-"),
