@@ -48,12 +48,12 @@ def format_table(doc: dict) -> str:
         "",
     ]
     head = ("robot", "n", "k", "method", "cost", "median us", "p10", "p90", "solve us",
-            "allocs", "tau ok", "x ours", "x solve")
+            "allocs", "tau ok", "x ours", "x solve", "solve flop", "GFLOP/s")
     table = [head]
     for r in doc["rows"]:
         if r.get("skipped"):
             table.append((r["robot"], str(r["n"]), str(r["k"]), r["method"], r["cost"] or "-",
-                          "skipped", "", "", "", "", "", "", ""))
+                          "skipped", "", "", "", "", "", "", "", "", ""))
             continue
         tau_ok = r.get("tau_agrees")
         if r["method"] == "tsid_python":
@@ -65,7 +65,9 @@ def format_table(doc: dict) -> str:
                       _fmt(r["median_us"]), _fmt(r["p10_us"]), _fmt(r["p90_us"]),
                       _fmt(r.get("solve_us")), "-" if allocs is None else f"{allocs:g}",
                       tau_ok_s, _ratio(r.get("ratio_to_bimanual_cpp")),
-                      _ratio(r.get("solve_ratio_to_bimanual_cpp"))))
+                      _ratio(r.get("solve_ratio_to_bimanual_cpp")),
+                      f"{r['solve_flops']:.0f}" if r.get("solve_flops") else "",
+                      _fmt(r.get("solve_gflops"), 2) if r.get("solve_gflops") else ""))
     widths = [max(len(row[i]) for row in table) for i in range(len(head))]
     for j, row in enumerate(table):
         lines.append("  ".join(c.ljust(widths[i]) if i < 5 else c.rjust(widths[i])
@@ -87,7 +89,9 @@ def format_table(doc: dict) -> str:
         "median/p10/p90: whole control step (q, v, reference) -> tau, Pinocchio terms included "
         "[us]; solve: after the shared terms; allocs: heap allocations per step; tau ok: tau "
         f"agrees with bimanual_cpp to {TAU_TOLERANCE:g} on every state; x ours: ratio to "
-        "bimanual_cpp with the same cost (torque for rows without a cost).")
+        "bimanual_cpp with the same cost (torque for rows without a cost); solve flop: "
+        "floating-point operations of our solve counted from the dimensions (bench/"
+        "bimanual_bench.cpp, solveFlops), GFLOP/s: their rate over the solve's median time.")
     tsid = [r for r in doc["rows"] if r["method"] == "tsid_python" and not r.get("skipped")]
     if tsid:
         lines.append("tsid_python solves a comparable-size problem (both hands as rigid contacts "

@@ -40,8 +40,8 @@ from bimanual.bench.workloads import (
     CONTROL_PERIOD, KD, KP, ROBOTS, Workload, log, make_workload, write_workload)
 
 #: Arm lengths (links per arm) of the scaling study.
-SCALING_PLANAR = (3, 4, 5, 6, 8, 10, 12, 14, 16, 18, 20)
-SCALING_SPATIAL = (6, 7, 8, 10, 12, 14, 16, 18, 20)
+SCALING_PLANAR = (3, 4, 5, 6, 8, 10, 12, 14, 16, 18, 20, 25, 30)  #: links per arm: n up to 60
+SCALING_SPATIAL = (6, 7, 8, 10, 12, 14, 16, 18, 20, 25, 30)
 MISSING_BINARY = (
     "the C++ benchmark binary bimanual/bin/bimanual_bench is not installed (`pip install .` "
     "builds it with the package, CMake option BIMANUAL_BUILD_BENCHMARKS=ON): reinstall the "
