@@ -292,6 +292,29 @@ def readme_section(doc: dict) -> str:
                    "not the same one, so its τ is not compared; its terms are its own.")
     elif tsid:
         out.append(f"TSID: not measured ({tsid[0]['skipped']}).")
+    entries = target_values(doc)
+    if entries:
+        out += ["", "The targets of the k × k route in this run (met, or missed by how much):", "",
+                "| robot | cost | " + " | ".join(f"{text} ({op} {t:g})".replace("<=", "≤")
+                                                   .replace(">=", "≥") for _, text, op, t in TARGETS)
+                + " |", "| --- | --- |" + " ---: |" * len(TARGETS)]
+        for e in entries:
+            out.append(f"| {e['robot']} | {e['cost']} | " + " | ".join(
+                _target_text(e["targets"][name]) for name, *_ in TARGETS) + " |")
+    terms = doc.get("terms_algorithms")
+    if terms:
+        rows = [(sysinfo["name"], r) for sysinfo in terms["systems"] if not sysinfo.get("skipped")
+                for r in sysinfo["rows"]]
+        names = [r["algorithm"] for _, r in rows if _ == rows[0][0]]
+        out += ["", f"The Pinocchio terms (M, h, J_a, J_b, J̇v) by algorithm, median µs "
+                    f"(`bimanual_terms_bench`; all agree to {max(r['max_scaled_diff'] for _, r in rows):.0e}); "
+                    f"the library uses **{terms['used']}**:", "",
+                "| robot | " + " | ".join(names) + " |", "| --- |" + " ---: |" * len(names)]
+        for robot in dict.fromkeys(name for name, _ in rows):
+            cells = {r["algorithm"]: r for name, r in rows if name == robot}
+            out.append(f"| {robot} | " + " | ".join(
+                (f"**{_fmt(cells[a]['median_us'], 2)}**" if cells[a]["used"] else
+                 _fmt(cells[a]["median_us"], 2)) if a in cells else "–" for a in names) + " |")
     out.append("")
     out.append("![Cost of one step against the number of joints](docs/figures/bench_scaling.png)")
     return "\n".join(out)
