@@ -1,5 +1,7 @@
 #include "bimanual/force_decomposition.hpp"
 
+#include "bimanual/structured_route.hpp"
+
 #include <limits>
 
 namespace bimanual {
@@ -25,8 +27,11 @@ void decomposeFixed(const Eigen::Ref<const Eigen::MatrixXd>& G_o,
   const Eigen::Matrix<double, 2 * K, 1> l = lambda;
   const Eigen::Matrix<double, K, K> GtG = G.transpose().lazyProduct(G);  // no GEMM kernel
   const VecK net = G.transpose() * l;
-  const Eigen::LLT<Eigen::Matrix<double, K, K>> llt(GtG);
-  const VecK y = llt.solve(net);
+  Eigen::Matrix<double, K, K> R = GtG;
+  choleskyUpperInPlace(R);  // G_o^T G_o = R^T R (positive definite, see below)
+  VecK y = net;
+  R.template triangularView<Eigen::Upper>().transpose().solveInPlace(y);
+  R.template triangularView<Eigen::Upper>().solveInPlace(y);
   fd.GtG = GtG;
   fd.net = net;
   fd.y = y;

@@ -58,12 +58,28 @@ void objectPoseError(TaskSpace space, const ObjectReference& ref, const GraspMap
   }
 }
 
+namespace {
+/// a_o = vdot_o,des + K_d dv + K_p e with k known at compile time (fixed-size products).
+template <int K>
+void commandedFixed(const ObjectTaskGains& gains, const ObjectReference& ref, ObjectTask& task) {
+  using MatK = Eigen::Matrix<double, K, K>;
+  using VecK = Eigen::Matrix<double, K, 1>;
+  const MatK Kd = gains.Kd, Kp = gains.Kp;
+  VecK a_o = ref.acceleration;
+  a_o.noalias() += Kd * VecK(task.dv);
+  a_o.noalias() += Kp * VecK(task.error);
+  task.a_o = a_o;
+}
+}  // namespace
+
 void commandedObjectAcceleration(const SystemModel& system, const GraspMap& g,
                                  const ObjectReference& ref, const ObjectTaskGains& gains,
                                  ObjectTask& task) {
   objectPoseError(system.taskSpace(), ref, g, task.error);
-  task.a_o = ref.acceleration;
   task.dv = ref.velocity - g.v_o;
+  if (system.k() == 6) return commandedFixed<6>(gains, ref, task);
+  if (system.k() == 3) return commandedFixed<3>(gains, ref, task);
+  task.a_o = ref.acceleration;
   task.a_o.noalias() += gains.Kd * task.dv;
   task.a_o.noalias() += gains.Kp * task.error;
 }
@@ -97,7 +113,7 @@ bool tryComputeObjectTaskFactored(const SystemModel& system, const GraspJacobian
   }
   // K = R^T Q_1^T: a = Q_1 R^-T rhs = Q [R^-T rhs; 0], Q applied as its 2k reflectors.
   task.y = task.rhs;
-  KT_qr.topLeftCorner(k2, k2).triangularView<Eigen::Upper>().transpose().solveInPlace(task.y);
+  solveUpperTransposeInPlace(KT_qr, k2, task.y);
   task.a_des.head(k2) = task.y;
   task.a_des.tail(task.a_des.size() - k2).setZero();
   applyQ(KT_qr, hcoeffs, k2, task.a_des);

@@ -50,7 +50,7 @@ void householderQrInPlace(Eigen::Ref<Eigen::MatrixXd> A, Eigen::Ref<Eigen::Vecto
     } else {
       beta = std::sqrt(x0 * x0 + tail_sq);
       if (x0 >= 0) beta = -beta;
-      tail /= x0 - beta;
+      tail *= 1.0 / (x0 - beta);  // one division, not one per entry
       tau = (beta - x0) / beta;
     }
     A(j, j) = beta;
@@ -78,6 +78,52 @@ void applyQ(const Eigen::Ref<const Eigen::MatrixXd>& QR,
   const Eigen::Index rows = QR.rows(), stride = QR.outerStride();
   for (int j = count - 1; j >= 0; --j)
     applyReflector(QR.data() + j * stride + j + 1, rows - j - 1, hcoeffs[j], x.data() + j);
+}
+
+void solveUpperInPlace(const Eigen::Ref<const Eigen::MatrixXd>& QR, int n,
+                       Eigen::Ref<Eigen::VectorXd> x) {
+  const double* R = QR.data();
+  const Eigen::Index ld = QR.outerStride();
+  double* y = x.data();
+  for (int i = n - 1; i >= 0; --i) {
+    const double yi = y[i] / R[i + i * ld];
+    y[i] = yi;
+    const double* col = R + i * ld;
+    for (int r = 0; r < i; ++r) y[r] -= col[r] * yi;
+  }
+}
+
+void solveUpperTransposeInPlace(const Eigen::Ref<const Eigen::MatrixXd>& QR, int n,
+                                Eigen::Ref<Eigen::VectorXd> x) {
+  const double* R = QR.data();
+  const Eigen::Index ld = QR.outerStride();
+  double* y = x.data();
+  for (int i = 0; i < n; ++i) {  // R^T is lower triangular: row i of R^T = column i of R
+    const double* col = R + i * ld;
+    double s = y[i];
+    for (int r = 0; r < i; ++r) s -= col[r] * y[r];
+    y[i] = s / col[i];
+  }
+}
+
+bool choleskyUpperInPlace(Eigen::Ref<Eigen::MatrixXd> A) {
+  const Eigen::Index n = A.rows(), ld = A.outerStride();
+  double* a = A.data();
+  for (Eigen::Index j = 0; j < n; ++j) {
+    double* cj = a + j * ld;  // column j: R(0:j, j) above the diagonal
+    double d = cj[j];
+    for (Eigen::Index i = 0; i < j; ++i) d -= cj[i] * cj[i];
+    if (!(d > 0)) return false;
+    const double rjj = std::sqrt(d), inv = 1.0 / rjj;
+    cj[j] = rjj;
+    for (Eigen::Index l = j + 1; l < n; ++l) {
+      double* cl = a + l * ld;
+      double s = cl[j];
+      for (Eigen::Index i = 0; i < j; ++i) s -= cj[i] * cl[i];
+      cl[j] = s * inv;
+    }
+  }
+  return true;
 }
 
 // --- construction -------------------------------------------------------------------------------
@@ -218,7 +264,7 @@ void torqueCostOnFamily(const StructuredSetup& setup, const Eigen::Ref<const Eig
   // lambda = R^-1 (Q^T c)_(0:k).
   applyQTranspose(QR, hcoeffs, k, c);
   lambda = c.head(k);
-  QR.topLeftCorner(k, k).triangularView<Eigen::Upper>().solveInPlace(lambda);
+  solveUpperInPlace(QR, k, lambda);
   // Eq. (8): S^T tau = x - J_g^T lambda.
   u = x;
   u.noalias() -= J_g.transpose() * lambda;
@@ -244,14 +290,15 @@ bool contactForceNormalEquations(const Eigen::Ref<const Eigen::MatrixXd>& G_ab,
   const VecK g = -(Gobi.transpose() * VecK(w_o));  // lambda_b = -G_ab^T lambda_a + g, eq. (2)
   MatK N = Gab.lazyProduct(Gab.transpose());
   N.diagonal().array() += 1.0;
-  const Eigen::LLT<MatK> llt(N);
-  r.E.topRows(K) = llt.matrixU();
+  const bool positive = choleskyUpperInPlace(N);
+  r.E.topRows(K) = N.template triangularView<Eigen::Upper>();
   r.E.bottomRows(K).setZero();
-  r.E_rank = llt.info() == Eigen::Success
-                 ? qrDiagonalRank(r.E, rank_tolerance, r.E_min_abs_diag_R, r.E_max_abs_diag_R)
-                 : 0;
+  r.E_rank =
+      positive ? qrDiagonalRank(r.E, rank_tolerance, r.E_min_abs_diag_R, r.E_max_abs_diag_R) : 0;
   if (r.E_rank < K) return false;
-  lambda_a = llt.solve(Gab * g);
+  lambda_a = Gab * g;
+  solveUpperTransposeInPlace(r.E, K, lambda_a);
+  solveUpperInPlace(r.E, K, lambda_a);
   return true;
 }
 }  // namespace
@@ -296,7 +343,7 @@ void contactForceFromTaskQr(const StructuredRoute& r, const Eigen::Ref<const Eig
   const Eigen::Index k = G_ab.rows(), k2 = 2 * k;
   applyQTranspose(r.KT, r.KT_hcoeffs, static_cast<int>(k2), y);
   auto mu = y.head(k2);
-  r.KT.topLeftCorner(k2, k2).triangularView<Eigen::Upper>().solveInPlace(mu);
+  solveUpperInPlace(r.KT, static_cast<int>(k2), y);
   lambda.head(k) = mu.head(k);
   lambda.tail(k).noalias() = G_ob_inv.transpose() * mu.tail(k);
   lambda.tail(k).noalias() -= G_ab.transpose() * mu.head(k);

@@ -58,6 +58,19 @@ void applyQ(const Eigen::Ref<const Eigen::MatrixXd>& QR,
             const Eigen::Ref<const Eigen::VectorXd>& hcoeffs, int count,
             Eigen::Ref<Eigen::VectorXd> x);
 
+/// x(0:n) <- R^-1 x(0:n) and x(0:n) <- R^-T x(0:n) for the upper triangle R of the leading n x n
+/// block of `QR` (back and forward substitution on raw storage). Allocate nothing.
+void solveUpperInPlace(const Eigen::Ref<const Eigen::MatrixXd>& QR, int n,
+                       Eigen::Ref<Eigen::VectorXd> x);
+void solveUpperTransposeInPlace(const Eigen::Ref<const Eigen::MatrixXd>& QR, int n,
+                                Eigen::Ref<Eigen::VectorXd> x);
+
+/// Cholesky A = R^T R of a small symmetric matrix in place: R in the upper triangle (the lower
+/// one is left as it was). Returns false when a pivot is not positive (or NaN). On raw storage:
+/// Eigen's LLT runs blocked dynamic-size kernels even on fixed-size matrices, slow at k = 6.
+/// Allocates nothing.
+bool choleskyUpperInPlace(Eigen::Ref<Eigen::MatrixXd> A);
+
 /// How the torque weight of the structured route, W' = S^-1 W S^-T, is applied.
 enum class WeightKind {
   Identity,  ///< W' = I: the QR of J_g^T inside the QR of K^T is reused
