@@ -1,5 +1,7 @@
 #include "bimanual/grasp_jacobian.hpp"
 
+#include <Eigen/Geometry>
+
 #include <limits>
 
 namespace bimanual {
@@ -24,16 +26,36 @@ void graspJacobianFixed(const RobotTerms& robot, const GraspMap& g, GraspJacobia
   using MatK = Eigen::Matrix<double, K, K>;
   using VecK = Eigen::Matrix<double, K, 1>;
   const MatK G_ab = gj.G_ab, Gdot_ab = gj.Gdot_ab, G_ob_inv = g.G_ob_inv, Gdot_ob = g.Gdot_ob;
-  // Eq. (7): J_g = J_a - G_ab J_b (coefficient-based products: no GEMM blocking buffers), and
-  // its drift Jdot_g v.
-  gj.J_g = robot.J_a;
-  gj.J_g.noalias() -= G_ab.lazyProduct(robot.J_b);
+  // Eq. (7): J_g = J_a - G_ab J_b, and its drift Jdot_g v. G_ab = [[I, [d]x], [0, I]] with
+  // d = p_{o/a} - p_{o/b}: per column, the linear rows take d x (angular rows), O(nv) (the
+  // planar rows x, y, theta: [[1, 0, d_y], [0, 1, -d_x], [0, 0, 1]]).
+  const Eigen::Vector3d d = g.p_oa - g.p_ob, p = -g.p_ob;  // G_ob^-1 = [[I, [-p_{o/b}]x], [0, I]]
+  const Eigen::Index nv = robot.J_b.cols();
+  for (Eigen::Index c = 0; c < nv; ++c) {
+    const auto Ja = robot.J_a.col(c), Jb = robot.J_b.col(c);
+    auto Jg = gj.J_g.col(c), Job = gj.J_ob.col(c);
+    if constexpr (K == 6) {
+      const Eigen::Vector3d w = Jb.template tail<3>(), lin = Jb.template head<3>();
+      Jg.template head<3>() = Ja.template head<3>() - lin - d.cross(w);
+      Jg.template tail<3>() = Ja.template tail<3>() - w;
+      Job.template head<3>() = lin + p.cross(w);  // eq. (5): J_ob = G_ob^-1 J_b
+      Job.template tail<3>() = w;
+    } else {
+      const double w = Jb[2];
+      Jg[0] = Ja[0] - Jb[0] - d.y() * w;
+      Jg[1] = Ja[1] - Jb[1] + d.x() * w;
+      Jg[2] = Ja[2] - w;
+      Job[0] = Jb[0] + p.y() * w;
+      Job[1] = Jb[1] - p.x() * w;
+      Job[2] = w;
+    }
+  }
   VecK drift = robot.Jdot_a_v;
   drift.noalias() -= Gdot_ab * VecK(robot.v_b);
   drift.noalias() -= G_ab * VecK(robot.Jdot_b_v);
   gj.Jdot_g_v = drift;
-  // Eq. (5) and its derivative: vdot_o = G_ob^-1 J_b a + G_ob^-1 (Jdot_b - Gdot_ob G_ob^-1 J_b) v.
-  gj.J_ob.noalias() = G_ob_inv.lazyProduct(robot.J_b);
+  // Eq. (5) and its derivative: vdot_o = G_ob^-1 J_b a + G_ob^-1 (Jdot_b - Gdot_ob G_ob^-1 J_b) v
+  // (J_ob above).
   const VecK tmp = VecK(robot.Jdot_b_v) - Gdot_ob * VecK(g.v_o);
   gj.tmp = tmp;
   gj.Jdot_ob_v = G_ob_inv * tmp;
