@@ -80,13 +80,23 @@ void applyQ(const Eigen::Ref<const Eigen::MatrixXd>& QR,
     applyReflector(QR.data() + j * stride + j + 1, rows - j - 1, hcoeffs[j], x.data() + j);
 }
 
+namespace {
+/// Up to this order the solves take the reciprocals of the diagonal first: independent
+/// divisions pipeline, while a division inside the substitution's dependency chain stalls it.
+constexpr int kSmallSolve = 64;
+}  // namespace
+
 void solveUpperInPlace(const Eigen::Ref<const Eigen::MatrixXd>& QR, int n,
                        Eigen::Ref<Eigen::VectorXd> x) {
   const double* R = QR.data();
   const Eigen::Index ld = QR.outerStride();
   double* y = x.data();
+  double inv[kSmallSolve];
+  const bool small = n <= kSmallSolve;
+  if (small)
+    for (int i = 0; i < n; ++i) inv[i] = 1.0 / R[i + i * ld];
   for (int i = n - 1; i >= 0; --i) {
-    const double yi = y[i] / R[i + i * ld];
+    const double yi = small ? y[i] * inv[i] : y[i] / R[i + i * ld];
     y[i] = yi;
     const double* col = R + i * ld;
     for (int r = 0; r < i; ++r) y[r] -= col[r] * yi;
@@ -98,11 +108,15 @@ void solveUpperTransposeInPlace(const Eigen::Ref<const Eigen::MatrixXd>& QR, int
   const double* R = QR.data();
   const Eigen::Index ld = QR.outerStride();
   double* y = x.data();
+  double inv[kSmallSolve];
+  const bool small = n <= kSmallSolve;
+  if (small)
+    for (int i = 0; i < n; ++i) inv[i] = 1.0 / R[i + i * ld];
   for (int i = 0; i < n; ++i) {  // R^T is lower triangular: row i of R^T = column i of R
     const double* col = R + i * ld;
     double s = y[i];
     for (int r = 0; r < i; ++r) s -= col[r] * y[r];
-    y[i] = s / col[i];
+    y[i] = small ? s * inv[i] : s / col[i];
   }
 }
 

@@ -75,7 +75,8 @@ class ModelFreeController {
                               const ObjectReference& reference,
                               const Eigen::Ref<const Eigen::VectorXd>& a_measured);
   /// The same without exceptions, with the checks of Controller::tryStep (a_measured first,
-  /// then q, v, reference; ranks of J_g, [J_g; J_ob] and J = [J_a; J_b]; closure of a_des;
+  /// then q, v, reference; ranks of J_g, [J_g; J_ob] and, on the paper's route, J = [J_a; J_b]
+  /// (the structured route's eq. (14) uses the QR of K^T, and K = T J has J's rank); closure of a_des;
   /// finite tau and lambda). Returns lastReport().status and allocates nothing, also on
   /// failure. On failure tau and lambdaPredicted() are NaN, and the step's estimate is not kept
   /// (no torque of it was applied): the next step records no H from its a_measured. An input
