@@ -76,8 +76,17 @@ void computeGraspMap(const SystemModel& system, const RobotTerms& robot, GraspMa
   g.G_oa = g.G_o.topRows(k);
   g.G_ob = g.G_o.bottomRows(k);
   leverMap(space, -g.p_ob, g.G_ob_inv);
-  // v_o = G_ob^-1 J_b v (eq. 5).
-  g.v_o.noalias() = g.G_ob_inv * robot.v_b;
+  // v_o = G_ob^-1 J_b v (eq. 5), G_ob^-1 = [[I, [p]x], [0, I]] with p = -p_{o/b}: the linear
+  // rows take p x w (planar rows x, y, theta: [[1, 0, p_y], [0, 1, -p_x], [0, 0, 1]]).
+  const Eigen::Vector3d p = -g.p_ob;
+  if (space == TaskSpace::Planar) {
+    const double w = robot.v_b[2];
+    g.v_o << robot.v_b[0] + p.y() * w, robot.v_b[1] - p.x() * w, w;
+  } else {
+    const Eigen::Vector3d w = robot.v_b.tail<3>();
+    g.v_o.head<3>() = robot.v_b.head<3>() + p.cross(w);
+    g.v_o.tail<3>() = w;
+  }
   // d/dt p_{o/i} = pdot_o - pdot_i: exact time derivative along any motion (with p_o from fk_b).
   Eigen::Vector3d pdot_o = Eigen::Vector3d::Zero(), pdot_a = pdot_o, pdot_b = pdot_o;
   for (int i = 0; i < (space == TaskSpace::Planar ? 2 : 3); ++i) {
