@@ -487,6 +487,28 @@ struct ControllerMethod : Method {
   Controller controller;
 };
 
+/// The validation of a step (Controller::tryCheckInputs, tryCheckClosure) timed alone: a whole
+/// step first, then the checks after `split`, so that solve_ns is their time. Its row is folded
+/// into bimanual_cpp's (checks_us, checks_over_step).
+struct ChecksMethod : Method {
+  ChecksMethod(const Workload& w, Cost cost)
+      : controller(*w.system, ControllerMethod::routeSettings(w, cost, Route::Structured)) {
+    row.method = "checks";
+    row.cost = cost;
+  }
+  const VectorXd& step(const State& st, Clock::time_point& split) override {
+    controller.step(st.q, st.v, st.reference);
+    split = Clock::now();
+    StepReport report;
+    if (!(controller.tryCheckInputs(st.q, st.v, st.reference, report) &&
+          controller.tryCheckClosure(report)))
+      ++failures;
+    return controller.tau();
+  }
+  Controller controller;
+  long failures = 0;
+};
+
 /// The same step through the library's split point: Controller::computeRobotTerms (the Pinocchio
 /// terms), then Controller::stepFromRobotTerms (everything after them), timed apart. Its tau is
 /// checked against Controller::step's.
@@ -602,6 +624,7 @@ std::vector<Row> runWorkload(const Workload& w, int repeats,
   for (Cost cost : {Cost::Torque, Cost::ContactForce}) {
     methods.push_back(std::make_unique<ControllerMethod>(w, cost, Route::Structured));  // reference
     methods.push_back(std::make_unique<SplitMethod>(w, cost, Route::Structured));
+    methods.push_back(std::make_unique<ChecksMethod>(w, cost));
     if (wants("bimanual_paper_route_cpp")) {
       methods.push_back(std::make_unique<ControllerMethod>(w, cost, Route::Paper));
       methods.push_back(std::make_unique<SplitMethod>(w, cost, Route::Paper));
@@ -624,6 +647,14 @@ std::vector<Row> runWorkload(const Workload& w, int repeats,
   std::vector<Row> rows;
   for (std::size_t i = 0; i < methods.size(); ++i) {
     Row& row = methods[i]->row;
+    if (row.method == "checks") {  // folded into the bimanual_cpp row two before
+      Row& api = rows.back();
+      const double checks_ns = quantile(row.solve_ns, 0.5);
+      api.extra["checks_us"] = checks_ns * 1e-3;
+      api.extra["checks_over_step"] = checks_ns / quantile(api.whole_ns, 0.5);
+      api.extra["checks_failed"] = double(static_cast<ChecksMethod&>(*methods[i]).failures);
+      continue;
+    }
     if (row.method == "split") {
       Row& api = rows.back();  // the ControllerMethod just before
       api.solve_ns = row.solve_ns;

@@ -105,6 +105,14 @@ bool Controller::tryCheckReference(const ObjectReference& ref, StepReport& r) co
                                 "task dimension k", r);
 }
 
+bool Controller::tryCheckInputs(const Eigen::Ref<const Eigen::VectorXd>& q,
+                                const Eigen::Ref<const Eigen::VectorXd>& v,
+                                const ObjectReference& reference, StepReport& r) const {
+  return checkState(q, v, r) && tryCheckReference(reference, r);
+}
+
+bool Controller::tryCheckClosure(StepReport& r) { return checkClosure(ws_.task.a_des, r); }
+
 void Controller::checkReference(const ObjectReference& reference) const {
   StepReport r;
   if (!tryCheckReference(reference, r)) throwIfFailed(r);

@@ -157,6 +157,13 @@ class Controller {
   void checkReference(const ObjectReference& reference) const;
   /// The same without exceptions: false and the detail in `report`. Allocates nothing.
   bool tryCheckReference(const ObjectReference& reference, StepReport& report) const;
+  /// The validation of a step alone, as tryStep runs it: the inputs (sizes, finite, |x| <=
+  /// kInputBound, a rotation matrix) and, after a step, the closure of its a_des (O(nk)). What
+  /// the checks cost beside the step (bimanual bench times them). Allocate nothing.
+  bool tryCheckInputs(const Eigen::Ref<const Eigen::VectorXd>& q,
+                      const Eigen::Ref<const Eigen::VectorXd>& v, const ObjectReference& reference,
+                      StepReport& report) const;
+  bool tryCheckClosure(StepReport& report);
 
  private:
   friend class ModelFreeController;  // chains the same stages with its own torque

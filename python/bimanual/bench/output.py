@@ -109,6 +109,7 @@ TARGETS = (
     ("kkt_over_solve", "KKT (τ, λ) solve/ours", ">=", 5.0),
     ("python_minus_cpp_us", "Python − C++ [µs]", "<=", 10.0),
     ("allocations", "allocs/step", "<=", 0.0),
+    ("checks_over_step", "checks/step", "<=", 0.05),
 )
 
 
@@ -133,6 +134,7 @@ def target_values(doc: dict) -> list:
             "kkt_over_solve": kkt["solve_us"] / solve if kkt and kkt.get("solve_us") and solve else None,
             "python_minus_cpp_us": py["median_us"] - ours["median_us"] if py else None,
             "allocations": ours.get("allocations_per_step"),
+            "checks_over_step": ours.get("checks_over_step"),
         }
         entry = {"robot": robot, "n": ours["n"], "cost": cost, "targets": {}}
         for name, _, op, target in TARGETS:
@@ -167,7 +169,9 @@ def target_lines(doc: dict) -> list:
     widths = [max(len(row[i]) for row in table) for i in range(len(head))]
     lines = ["", "Targets of the k x k route, from the rows above: the whole C++ step over the "
                  "Pinocchio terms alone, ProxSuite's and the dense KKT's solve over ours, one Python "
-                 "call minus the C++ step, heap allocations per C++ step:", ""]
+                 "call minus the C++ step, heap allocations per C++ step, and the step's "
+                 "validation (inputs and closure, Controller::tryCheckInputs, tryCheckClosure) "
+                 "over the step:", ""]
     for j, row in enumerate(table):
         lines.append("  ".join(c.ljust(widths[i]) if i < 2 else c.rjust(widths[i])
                                for i, c in enumerate(row)).rstrip())
