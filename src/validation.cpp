@@ -18,6 +18,7 @@
 #include <cstdlib>
 #include <set>
 #include <sstream>
+#include <vector>
 
 namespace bimanual {
 
@@ -65,9 +66,26 @@ void checkPlacementFinite(const pinocchio::SE3& M, const std::string& what) {
                          detail::fmt(orth));
 }
 
-/// A link inertia: mass finite >= 0, lever finite, rotational inertia symmetric PSD.
+/// How far a link's rotational inertia may miss positive semidefiniteness and the triangle
+/// inequality, relative to the largest principal moment of the robot's links: the URDFs of TIAGo,
+/// PR2, ANYmal and Romeo carry such errors in small links (an antenna of 1 mg, a sensor mount),
+/// which leave M positive definite (checked at construction); a wrong inertia of a real link
+/// (Baxter's elbow with izz = 0.5 kg m^2 for 0.007, ixx = -1) is far beyond it.
+constexpr double kLinkInertiaTolerance = 5e-2;
+
+/// The largest |principal moment| of a set of rotational inertias (finite ones), at least 1e-12.
+double inertiaScale(const std::vector<Eigen::Matrix3d>& inertias) {
+  double scale = 1e-12;
+  for (const auto& I : inertias)
+    if (I.allFinite()) scale = std::max(scale, principalMoments(0.5 * (I + I.transpose())).cwiseAbs().maxCoeff());
+  return scale;
+}
+
+/// A link inertia: mass finite, >= 0 and bounded, lever finite and bounded, rotational inertia
+/// finite, bounded, symmetric, and positive semidefinite and a rigid body's (I3 <= I1 + I2) to
+/// kLinkInertiaTolerance times `robot_scale` (inertiaScale of all the robot's links).
 void checkLinkInertia(double mass, const Eigen::Vector3d& lever, const Eigen::Matrix3d& I,
-                      const std::string& who) {
+                      const std::string& who, double robot_scale) {
   if (!(std::isfinite(mass) && mass >= 0))
     throw ModelFileError(who + ": expected a mass finite and >= 0 [kg], got " + detail::fmt(mass));
   if (mass > kInputBound)
@@ -87,17 +105,19 @@ void checkLinkInertia(double mass, const Eigen::Vector3d& lever, const Eigen::Ma
   if (asymmetry(I) > 1e-9 * scale)
     throw ModelFileError(who + ": expected a symmetric rotational inertia, got " + matrixText(I));
   const Eigen::Vector3d l = principalMoments(0.5 * (I + I.transpose()));
-  if (l[0] < -1e-9 * scale)
+  const double tolerance = kLinkInertiaTolerance * robot_scale;
+  if (l[0] < -tolerance)
     throw ModelFileError(who + ": expected a positive semidefinite rotational inertia, got "
                          "smallest principal moment " + detail::fmt(l[0]) + " of " +
-                         matrixText(I));
-  // A rigid body's principal moments satisfy I3 <= I1 + I2 (equality for a flat body). The
-  // tolerance admits the rounding of inertias printed with a few digits.
-  if (l[2] > (l[0] + l[1]) * (1.0 + 1e-6) + 1e-9 * scale)
+                         matrixText(I) + " (tolerance " + detail::fmt(tolerance) +
+                         " kg m^2, 5 % of the robot's largest link inertia)");
+  // A rigid body's principal moments satisfy I3 <= I1 + I2 (equality for a flat body).
+  if (l[2] > l[0] + l[1] + tolerance)
     throw ModelFileError(who + ": expected principal moments satisfying the triangle inequality "
                          "I3 <= I1 + I2 (a rigid body), got I1 = " + detail::fmt(l[0]) +
                          ", I2 = " + detail::fmt(l[1]) + ", I3 = " + detail::fmt(l[2]) +
-                         " [kg m^2]");
+                         " [kg m^2] (tolerance " + detail::fmt(tolerance) +
+                         ", 5 % of the robot's largest link inertia)");
 }
 
 /// A URDF attribute as a number: the whole text, finite or not.
@@ -213,9 +233,13 @@ void validateRobotModel(const pinocchio::Model& model, const std::string& source
            std::to_string(f.parentFrame));
     checkPlacementFinite(f.placement, source + ": frame '" + f.name + "'");
   }
+  std::vector<Eigen::Matrix3d> rotational;
+  for (std::size_t j = 1; j < nj; ++j) rotational.push_back(model.inertias[j].inertia().matrix());
+  const double scale = inertiaScale(rotational);
   for (std::size_t j = 1; j < nj; ++j) {
     const auto& Y = model.inertias[j];
-    checkLinkInertia(Y.mass(), Y.lever(), Y.inertia().matrix(), source + ": " + linkOf(model, j));
+    checkLinkInertia(Y.mass(), Y.lever(), Y.inertia().matrix(), source + ": " + linkOf(model, j),
+                     scale);
   }
 }
 
@@ -230,6 +254,13 @@ void validateUrdfInertials(const std::string& xml, const std::string& source) {
   }
   const auto robot = tree.get_child_optional("robot");
   if (!robot) return;
+  struct Inertial {
+    std::string who;
+    double mass;
+    Eigen::Vector3d lever;
+    Eigen::Matrix3d I;
+  };
+  std::vector<Inertial> links;
   for (const auto& [tag, link] : *robot) {
     if (tag != "link") continue;
     const std::string name = link.get<std::string>("<xmlattr>.name", "");
@@ -267,8 +298,12 @@ void validateUrdfInertials(const std::string& xml, const std::string& source) {
         lever[i] = x;
       }
     }
-    checkLinkInertia(mass, lever, I, who);
+    links.push_back({who, mass, lever, I});
   }
+  std::vector<Eigen::Matrix3d> rotational;
+  for (const auto& l : links) rotational.push_back(l.I);
+  const double scale = inertiaScale(rotational);
+  for (const auto& l : links) checkLinkInertia(l.mass, l.lever, l.I, l.who, scale);
 }
 
 void validateLockedJoints(const pinocchio::Model& model, const std::vector<std::string>& names) {

@@ -73,6 +73,35 @@ def test_negative_mass_and_inertia_name_the_link(tmp_path):
         bimanual.SystemModel.from_urdf_file(str(path), "l2", "l3", PLANAR, object_model())
 
 
+def test_link_inertias_are_a_rigid_body_to_a_tolerance():
+    """Principal moments must be >= 0 and satisfy I3 <= I1 + I2 to 5 % of the robot's largest
+    link inertia (here 0.1): small errors of real URDFs pass, wrong inertias do not."""
+    from_urdf(chain_urdf(ixx="0.1", iyy="0.1", izz="0.204"))  # I3 - I1 - I2 = 0.004 < 0.005
+    with pytest.raises(bimanual.ModelFileError, match=r"^urdf: link 'l2': expected principal "
+                       r"moments satisfying the triangle inequality I3 <= I1 \+ I2"):
+        from_urdf(chain_urdf(ixx="0.1", iyy="0.1", izz="0.5"))
+    from_urdf(chain_urdf(ixx="0.001", iyy="0.001", izz="0.001", ixy="0.002"))  # indefinite by 1e-3
+    with pytest.raises(bimanual.ModelFileError, match=r"positive semidefinite"):
+        from_urdf(chain_urdf(ixx="0.01", iyy="0.01", izz="0.01", ixy="0.05"))
+
+
+@pytest.mark.parametrize("path", [
+    "tiago_description/robots/tiago_dual.urdf",   # an antenna of 1 mg with an indefinite inertia
+    "pr2_description/urdf/pr2.urdf",              # a sensor mount breaking I3 <= I1 + I2
+    "anymal_b_simple_description/robots/anymal.urdf",
+    "talos_data/robots/talos_reduced.urdf", "baxter_description/urdf/baxter.urdf",
+])
+def test_real_robot_urdfs_load(path):
+    urdf = bimanual.example_robot_data_dir() / path
+    if not urdf.is_file():
+        pytest.skip(f"{path} is not in this example-robot-data")
+    model = pin.buildModelFromUrdf(str(urdf))
+    frames = [f.name for f in model.frames if f.type == pin.FrameType.BODY]
+    s = bimanual.SystemModel.from_urdf_file(str(urdf), frames[-2], frames[-1],
+                                            bimanual.TaskSpace.SPATIAL, bimanual.ObjectModel())
+    assert s.nv == model.nv
+
+
 def test_massless_links_are_allowed_while_M_is_positive_definite():
     # l2 massless: the joints j2 still move l3.
     assert from_urdf(chain_urdf(mass="0", ixx="0", iyy="0", izz="0")).nv == 3
