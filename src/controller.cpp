@@ -369,7 +369,14 @@ const Eigen::VectorXd& Controller::computeTorque(const Eigen::Ref<const Eigen::V
   a_des_ = a_des;
   // The caller's a_des must satisfy the closure too: eq. (10) gives a torque for it either way,
   // one that would not realise it on the closed chain.
-  if (!checkClosure(a_des_, report_) || !torque(report_)) throwIfFailed(report_);
+  if (!checkClosure(a_des_, report_)) {
+    if (report_.check == Check::Closure) {  // a finite a_des off the constraint: a bad argument
+      report_.status = Status::InvalidInput;
+      report_.what = "a_des";
+    }
+    throwIfFailed(report_);
+  }
+  if (!torque(report_)) throwIfFailed(report_);
   return ws_.inverse_dynamics.tau;
 }
 

@@ -85,6 +85,12 @@ std::string describe(const StepReport& r) {
              "torques here (S W_c S^T + alpha A^T A is not positive definite)";
       break;
     case Check::Closure:
+      if (r.status == Status::InvalidInput) {  // the caller's a_des (Controller::computeTorque)
+        msg << r.what << ": expected a constraint-consistent acceleration, J_g a + Jdot_g v = 0 "
+                         "(eq. (6) differentiated), got a residual "
+            << fmt(r.value) << " > " << fmt(r.bound) << " (relative to the terms' scale)";
+        break;
+      }
       msg << "closure: the desired acceleration violates J_g a + Jdot_g v = 0 (eq. (6) "
              "differentiated) by "
           << fmt(r.value) << " > " << fmt(r.bound)

@@ -40,7 +40,9 @@ enum class Check {
   /// The contact-force cost is not strictly convex: the weight of eq. (15) (paper's route) or the
   /// least-squares matrix W_lambda^(1/2) [I; -G_ab^T] (structured route) has rank below full.
   NotConvex,
-  Closure,           ///< |J_g a_des + Jdot_g v|_inf = `value` > `bound`, eq. (6) differentiated
+  /// |J_g a_des + Jdot_g v|_inf = `value` > `bound`, eq. (6) differentiated: status Singular
+  /// for the step's own a_des, InvalidInput for a caller's (Controller::computeTorque)
+  Closure,
   NonFiniteResult,   ///< `what` (tau or lambda) has a non-finite entry `index`
 };
 

@@ -67,3 +67,19 @@ def test_model_free_try_step(paper):
     a[0] = np.inf
     assert mf.try_step(q, v, Z, np.zeros(3), np.zeros(3), a) == Status.INVALID_INPUT
     assert mf.last_report.what == "a_measured" and np.isnan(mf.tau).all()
+
+
+def test_torque_of_an_inconsistent_acceleration_is_refused(paper):
+    """torque(a_des) is eq. (10) for the caller's a_des: one that violates the closure of the
+    chain (J_g a + Jdot_g v = 0) has no torque that realises it."""
+    c = bimanual.Controller(paper)
+    q, v = paper.reference_configuration, np.zeros(paper.nv)
+    c.compute_terms(q, v)
+    J_g = c.terms()["J_g"]
+    consistent = np.linalg.svd(J_g)[2][-1]  # in null(J_g)
+    np.testing.assert_allclose(J_g @ consistent, 0, atol=1e-12)
+    assert np.all(np.isfinite(c.torque(consistent)))
+    bad = consistent + J_g[0]  # leaves null(J_g)
+    with pytest.raises(bimanual.InvalidArgumentError,
+                       match=r"^a_des: expected a constraint-consistent acceleration"):
+        c.torque(bad)
