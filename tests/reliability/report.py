@@ -119,6 +119,8 @@ def markdown(results: Sequence[Result], command: str, seed: int, jobs: int, seco
     out += ["", "## What the outcomes mean", ""]
     out += [f"- `{o}`: {DEFINITIONS[o]}." for o in OUTCOMES]
     out += ["", f"## Failing cases by kind of input (the first {FAILURES_PER_CATEGORY} of each)", ""]
+    if not bad:
+        out.append("None: every case had the outcome `ok`.")
     by_category: Dict[str, List[Result]] = {}
     for r in sorted(bad, key=lambda r: -SEVERITY[r.outcome]):
         by_category.setdefault(r.category, []).append(r)
