@@ -38,6 +38,19 @@ def _ratio(x) -> str:
     return "-" if x is None else f"{x:.2f}x" if x < 10 else f"{x:.0f}x"
 
 
+def aligned(table: list, left: int) -> list:
+    """Lines of a text table: the first ``left`` columns left-aligned, the rest right-aligned, a
+    rule under the header row."""
+    widths = [max(len(row[i]) for row in table) for i in range(len(table[0]))]
+    lines = []
+    for j, row in enumerate(table):
+        lines.append("  ".join(c.ljust(widths[i]) if i < left else c.rjust(widths[i])
+                               for i, c in enumerate(row)).rstrip())
+        if j == 0:
+            lines.append("  ".join("-" * wd for wd in widths))
+    return lines
+
+
 def format_table(doc: dict) -> str:
     m, v = doc["machine"], doc["versions"]
     lines = [
@@ -68,12 +81,7 @@ def format_table(doc: dict) -> str:
                       _ratio(r.get("solve_ratio_to_bimanual_cpp")),
                       f"{r['solve_flops']:.0f}" if r.get("solve_flops") else "",
                       _fmt(r.get("solve_gflops"), 2) if r.get("solve_gflops") else ""))
-    widths = [max(len(row[i]) for row in table) for i in range(len(head))]
-    for j, row in enumerate(table):
-        lines.append("  ".join(c.ljust(widths[i]) if i < 5 else c.rjust(widths[i])
-                               for i, c in enumerate(row)).rstrip())
-        if j == 0:
-            lines.append("  ".join("-" * wd for wd in widths))
+    lines += aligned(table, 5)
     skipped = [r for r in doc["rows"] if r.get("skipped")]
     seen = set()
     for r in skipped:
@@ -166,17 +174,12 @@ def target_lines(doc: dict) -> list:
     head = ("robot", "cost") + tuple(f"{text} ({op} {target:g})" for _, text, op, target in TARGETS)
     table = [head] + [(e["robot"], e["cost"]) + tuple(_target_text(e["targets"][name])
                                                        for name, *_ in TARGETS) for e in entries]
-    widths = [max(len(row[i]) for row in table) for i in range(len(head))]
     lines = ["", "Targets of the k x k route, from the rows above: the whole C++ step over the "
                  "Pinocchio terms alone, ProxSuite's and the dense KKT's solve over ours, one Python "
                  "call minus the C++ step, heap allocations per C++ step, and the step's "
                  "validation (inputs and closure, Controller::tryCheckInputs, tryCheckClosure) "
                  "over the step:", ""]
-    for j, row in enumerate(table):
-        lines.append("  ".join(c.ljust(widths[i]) if i < 2 else c.rjust(widths[i])
-                               for i, c in enumerate(row)).rstrip())
-        if j == 0:
-            lines.append("  ".join("-" * wd for wd in widths))
+    lines += aligned(table, 2)
     return lines
 
 
@@ -198,12 +201,7 @@ def terms_lines(terms: dict | None) -> list:
             table.append((sysinfo["name"], r["algorithm"], _fmt(r["median_us"], 2), _fmt(r["p90_us"], 2),
                           _ratio(r["speedup_vs_reference"]), f"{r['max_scaled_diff']:.1e}",
                           f"{r['allocations']:g}", "<- used" if r["used"] else ""))
-    widths = [max(len(row[i]) for row in table) for i in range(len(head))]
-    for j, row in enumerate(table):
-        lines.append("  ".join(c.ljust(widths[i]) if i < 2 else c.rjust(widths[i])
-                               for i, c in enumerate(row)).rstrip())
-        if j == 0:
-            lines.append("  ".join("-" * wd for wd in widths))
+    lines += aligned(table, 2)
     for sysinfo in terms["systems"]:
         if not sysinfo.get("skipped") and sysinfo.get("fastest") != terms["used"]:
             lines.append(f"{sysinfo['name']}: the fastest here is {sysinfo['fastest']}, not the "
