@@ -366,28 +366,32 @@ const Eigen::VectorXd& Controller::computeTorque(const Eigen::Ref<const Eigen::V
       structured() ? ws_.structured.Jg_min_abs_diag_R : ws_.projector.min_abs_diag_R;
   if (!detail::tryCheckVector(a_des, system_->nv(), "a_des", "model.nv", report_))
     throwIfFailed(report_);
-  a_des_ = a_des;
   // The caller's a_des must satisfy the closure too: eq. (10) gives a torque for it either way,
-  // one that would not realise it on the closed chain.
-  if (!checkClosure(a_des_, report_)) {
+  // one that would not realise it on the closed chain. Checked before it replaces the last one.
+  if (!checkClosure(a_des, report_)) {
     if (report_.check == Check::Closure) {  // a finite a_des off the constraint: a bad argument
       report_.status = Status::InvalidInput;
       report_.what = "a_des";
     }
     throwIfFailed(report_);
   }
+  a_des_ = a_des;
   if (!torque(report_)) throwIfFailed(report_);
   return ws_.inverse_dynamics.tau;
 }
 
-bool Controller::checkClosure(const Eigen::VectorXd& a, StepReport& r) {
+bool Controller::checkClosure(const Eigen::Ref<const Eigen::VectorXd>& a, StepReport& r) {
   const GraspJacobian& gj = ws_.grasp_jacobian;
-  // O(nk): r = J_g a + Jdot_g v, scale = |J_g|_inf |a|_inf + |Jdot_g v|_inf.
+  // O(nk): r = J_g a + Jdot_g v, scale = |J_g|_inf (|a|_inf + 1) + |Jdot_g v|_inf. The floor of
+  // 1 (m/s^2 or rad/s^2) in the scale keeps rounding from being a violation where a and Jdot_g v
+  // vanish (at rest, Jdot_g v is rounding of the order of eps |g|): a residual below
+  // closure_tolerance * |J_g| is far below any acceleration a robot resolves.
   closure_ = gj.Jdot_g_v;
   closure_.noalias() += gj.J_g * a;
   closure_residual_ = closure_.cwiseAbs().maxCoeff();
-  const double scale = gj.J_g.cwiseAbs().rowwise().sum().maxCoeff() * a.cwiseAbs().maxCoeff() +
-                       gj.Jdot_g_v.cwiseAbs().maxCoeff();
+  const double scale =
+      gj.J_g.cwiseAbs().rowwise().sum().maxCoeff() * (a.cwiseAbs().maxCoeff() + 1.0) +
+      gj.Jdot_g_v.cwiseAbs().maxCoeff();
   const double bound = settings_.closure_tolerance * scale;
   if (closure_residual_ <= bound) return true;  // false for NaN
   const bool finite = std::isfinite(closure_residual_) && std::isfinite(scale);

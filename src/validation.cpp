@@ -16,6 +16,7 @@
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
+#include <limits>
 #include <set>
 #include <sstream>
 #include <vector>
@@ -67,11 +68,16 @@ void checkPlacementFinite(const pinocchio::SE3& M, const std::string& what) {
 }
 
 /// How far a link's rotational inertia may miss positive semidefiniteness and the triangle
-/// inequality, relative to the largest principal moment of the robot's links: the URDFs of TIAGo,
-/// PR2, ANYmal and Romeo carry such errors in small links (an antenna of 1 mg, a sensor mount),
-/// which leave M positive definite (checked at construction); a wrong inertia of a real link
-/// (Baxter's elbow with izz = 0.5 kg m^2 for 0.007, ixx = -1) is far beyond it.
-constexpr double kLinkInertiaTolerance = 5e-2;
+/// inequality: 1 % of its own largest principal moment (inertias printed with a few digits), or
+/// 0.25 % of the robot's largest link inertia, whichever is larger. The URDFs of TIAGo, PR2,
+/// ANYmal and Alex carry errors below the second in tiny links (an antenna of 1 mg, a sensor
+/// mount), which leave M positive definite (checked at construction); a wrong inertia of an arm
+/// link (Baxter's wrist with ixx = -0.002 kg m^2, an elbow with izz = 0.5) is rejected.
+constexpr double kLinkInertiaOwnTolerance = 1e-2;
+constexpr double kLinkInertiaRobotTolerance = 2.5e-3;
+/// robot_scale for checkLinkInertia that skips the rigid-body tests (positive semidefinite,
+/// triangle inequality): a URDF's text links, see validateUrdfInertials.
+constexpr double kNoRigidBodyTest = std::numeric_limits<double>::infinity();
 
 /// The largest |principal moment| of a set of rotational inertias (finite ones), at least 1e-12.
 double inertiaScale(const std::vector<Eigen::Matrix3d>& inertias) {
@@ -83,7 +89,7 @@ double inertiaScale(const std::vector<Eigen::Matrix3d>& inertias) {
 
 /// A link inertia: mass finite, >= 0 and bounded, lever finite and bounded, rotational inertia
 /// finite, bounded, symmetric, and positive semidefinite and a rigid body's (I3 <= I1 + I2) to
-/// kLinkInertiaTolerance times `robot_scale` (inertiaScale of all the robot's links).
+/// the tolerance above (`robot_scale`: inertiaScale of all the robot's links).
 void checkLinkInertia(double mass, const Eigen::Vector3d& lever, const Eigen::Matrix3d& I,
                       const std::string& who, double robot_scale) {
   if (!(std::isfinite(mass) && mass >= 0))
@@ -104,24 +110,27 @@ void checkLinkInertia(double mass, const Eigen::Vector3d& lever, const Eigen::Ma
   const double scale = std::max(1.0, I.cwiseAbs().maxCoeff());
   if (asymmetry(I) > 1e-9 * scale)
     throw ModelFileError(who + ": expected a symmetric rotational inertia, got " + matrixText(I));
+  if (std::isinf(robot_scale)) return;
   const Eigen::Vector3d l = principalMoments(0.5 * (I + I.transpose()));
-  const double tolerance = kLinkInertiaTolerance * robot_scale;
+  const double tolerance = std::max(kLinkInertiaOwnTolerance * l.cwiseAbs().maxCoeff(),
+                                    kLinkInertiaRobotTolerance * robot_scale);
   if (l[0] < -tolerance)
     throw ModelFileError(who + ": expected a positive semidefinite rotational inertia, got "
                          "smallest principal moment " + detail::fmt(l[0]) + " of " +
-                         matrixText(I) + " (tolerance " + detail::fmt(tolerance) +
-                         " kg m^2, 5 % of the robot's largest link inertia)");
+                         matrixText(I) + " (tolerance " + detail::fmt(tolerance) + " kg m^2)");
   // A rigid body's principal moments satisfy I3 <= I1 + I2 (equality for a flat body).
   if (l[2] > l[0] + l[1] + tolerance)
     throw ModelFileError(who + ": expected principal moments satisfying the triangle inequality "
                          "I3 <= I1 + I2 (a rigid body), got I1 = " + detail::fmt(l[0]) +
                          ", I2 = " + detail::fmt(l[1]) + ", I3 = " + detail::fmt(l[2]) +
-                         " [kg m^2] (tolerance " + detail::fmt(tolerance) +
-                         ", 5 % of the robot's largest link inertia)");
+                         " [kg m^2] (tolerance " + detail::fmt(tolerance) + ")");
 }
 
 /// A URDF attribute as a number: the whole text, finite or not.
 bool parseNumber(const std::string& text, double& out) {
+  // A decimal number only, as urdfdom reads it: strtod also takes hexadecimal ("0x1p-4"),
+  // "inf" and "nan", which urdfdom refuses and then drops the whole <inertial>.
+  if (text.find_first_not_of("0123456789+-.eE \t\n") != std::string::npos) return false;
   const char* begin = text.c_str();
   while (*begin == ' ' || *begin == '\t' || *begin == '\n') ++begin;
   char* end = nullptr;
@@ -288,22 +297,24 @@ void validateUrdfInertials(const std::string& xml, const std::string& source) {
     // <origin xyz="..."> of the centre of mass: three numbers (urdfdom reads "nan" as 0).
     Eigen::Vector3d lever = Eigen::Vector3d::Zero();
     if (const auto xyz = inertial->get_optional<std::string>("origin.<xmlattr>.xyz")) {
-      std::istringstream words(*xyz);
-      std::string word;
-      for (int i = 0; words >> word; ++i) {
-        double x = 0.0;
-        if (i > 2 || !parseNumber(word, x) || !std::isfinite(x))
-          throw ModelFileError(who + ": expected three finite numbers for <inertial> <origin "
-                               "xyz>, got '" + *xyz + "'");
-        lever[i] = x;
-      }
+      std::istringstream in(*xyz);
+      std::vector<std::string> words;
+      for (std::string word; in >> word;) words.push_back(word);
+      bool ok = words.size() == 3;  // urdfdom drops the whole <inertial> for anything else
+      for (std::size_t i = 0; ok && i < 3; ++i)
+        ok = parseNumber(words[i], lever[static_cast<Eigen::Index>(i)]) &&
+             std::isfinite(lever[static_cast<Eigen::Index>(i)]);
+      if (!ok)
+        throw ModelFileError(who + ": expected three finite numbers for <inertial> <origin "
+                             "xyz>, got '" + *xyz + "'");
     }
     links.push_back({who, mass, lever, I});
   }
-  std::vector<Eigen::Matrix3d> rotational;
-  for (const auto& l : links) rotational.push_back(l.I);
-  const double scale = inertiaScale(rotational);
-  for (const auto& l : links) checkLinkInertia(l.mass, l.lever, l.I, l.who, scale);
+  // The text's links before Pinocchio merges those on fixed joints: only what the parsers
+  // would read wrongly (mass, finiteness, bounds). Whether each inertia is a rigid body's is
+  // checked on the model's moving bodies (validateRobotModel), where a link fixed to the world
+  // or merged into its parent no longer counts on its own.
+  for (const auto& l : links) checkLinkInertia(l.mass, l.lever, l.I, l.who, kNoRigidBodyTest);
 }
 
 void validateLockedJoints(const pinocchio::Model& model, const std::vector<std::string>& names) {

@@ -56,7 +56,7 @@ struct ControllerSettings {
   ObjectTaskGains gains;     ///< eq. (21); empty Kp, Kd = 100 I and 20 I
   double rank_tolerance = 1e-9;  ///< relative threshold of the rank checks (qrDiagonalRank)
   /// Relative bound of the closure check after a step: |J_g a_des + Jdot_g v|_inf must not
-  /// exceed closure_tolerance * (|J_g|_inf |a_des|_inf + |Jdot_g v|_inf); in (0, 1).
+  /// exceed closure_tolerance * (|J_g|_inf (|a_des|_inf + 1) + |Jdot_g v|_inf); in (0, 1).
   double closure_tolerance = 1e-6;
   /// Route::Structured (default): the k-dimensional route when S is square and invertible, else
   /// the paper's route; Route::Paper: always the paper's route (the reference).
@@ -181,7 +181,7 @@ class Controller {
   bool structuredTorque(StepReport& report);  // the same on the family S^T tau = b - J_g^T lambda
   bool structured() const { return active_route_ == Route::Structured; }
   /// Closure of ws_.task.a_des: |J_g a + Jdot_g v| small relative to its terms.
-  bool checkClosure(const Eigen::VectorXd& a, StepReport& report);
+  bool checkClosure(const Eigen::Ref<const Eigen::VectorXd>& a, StepReport& report);
   Status stepFromRobotTermsNoThrow(const ObjectReference& reference, bool reference_checked);
   Status fail(StepReport& report);  // poisons the outputs with NaN, returns report.status
   void computeTermsFromRobotTerms();

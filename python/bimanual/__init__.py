@@ -45,8 +45,10 @@ from bimanual.systems import (
 __version__ = "0.1.0"
 
 __all__ = [
+    "ArgumentTypeError",
     "BimanualError",
     "CallOrderError",
+    "Check",
     "Controller",
     "CostKind",
     "InitialEstimate",
@@ -56,7 +58,10 @@ __all__ = [
     "ObjectModel",
     "ObjectReference",
     "PlanarPaperParameters",
+    "Route",
     "SingularConfigurationError",
+    "Status",
+    "StepReport",
     "SystemModel",
     "TaskSpace",
     "UnknownFrameError",

@@ -19,6 +19,7 @@
 
 #include <Eigen/Core>
 
+#include <cmath>
 #include <optional>
 #include <string>
 #include <vector>
@@ -177,26 +178,40 @@ inline Eigen::VectorXd optionalVectorArg(const std::optional<ArrayLike>& x, cons
 inline bool scalarArg(ArrayLike x, double& out) {
   namespace nb = nanobind;
   PyObject* o = x.object.ptr();
-  if (PyFloat_CheckExact(o)) {
-    out = PyFloat_AS_DOUBLE(o);
+  if (PyBool_Check(o)) return false;  // True is not a gain of 1
+  if (PyFloat_Check(o)) {  // float and its subclasses
+    out = PyFloat_AsDouble(o);
     return true;
   }
-  if (PyLong_CheckExact(o)) {
+  if (PyLong_Check(o)) {  // int and its subclasses (IntEnum); beyond a double: +-inf
     out = PyLong_AsDouble(o);
     if (out == -1.0 && PyErr_Occurred()) {
       PyErr_Clear();
-      return false;
+      out = PyObject_RichCompareBool(o, nb::int_(0).ptr(), Py_LT) == 1 ? -HUGE_VAL : HUGE_VAL;
     }
     return true;
   }
-  if (x.object.is_none() || !nb::hasattr(x.object, "dtype")) return false;
-  static nb::handle numpy = nb::module_::import_("numpy").release();
-  nb::object a = numpy.attr("asarray")(x.object);
-  const std::string kind = nb::cast<std::string>(a.attr("dtype").attr("kind"));
-  if (nb::cast<int>(a.attr("ndim")) != 0 || kind.size() != 1 ||
-      std::string("biuf").find(kind[0]) == std::string::npos)
+  if (x.object.is_none()) return false;
+  if (nb::hasattr(x.object, "dtype")) {  // numpy scalars and 0-d arrays of real numbers
+    static nb::handle numpy = nb::module_::import_("numpy").release();
+    nb::object a = numpy.attr("asarray")(x.object);
+    const std::string kind = nb::cast<std::string>(a.attr("dtype").attr("kind"));
+    if (nb::cast<int>(a.attr("ndim")) != 0 || kind.size() != 1 ||
+        std::string("iuf").find(kind[0]) == std::string::npos)
+      return false;  // not bool ("b"), complex, strings, objects
+    out = nb::cast<double>(a.attr("item")());
+    return true;
+  }
+  // Other real numbers (fractions.Fraction, decimal.Decimal): __float__, not str or complex.
+  if (PyUnicode_Check(o) || PyBytes_Check(o) || PyComplex_Check(o) ||
+      !PyObject_HasAttrString(o, "__float__"))
     return false;
-  out = nb::cast<double>(a.attr("item")());
+  const double value = PyFloat_AsDouble(o);
+  if (value == -1.0 && PyErr_Occurred()) {
+    PyErr_Clear();
+    return false;
+  }
+  out = value;
   return true;
 }
 
@@ -235,9 +250,10 @@ inline int intArg(ArrayLike x, const char* name, long long lo, long long hi,
                           describeObject(x.object));
   nb::object index = nb::steal(PyNumber_Index(o));
   if (!index.is_valid()) {
+    if (!PyErr_ExceptionMatches(PyExc_TypeError)) throw nb::python_error();  // e.g. MemoryError
     PyErr_Clear();
-    throw InvalidArgument(std::string(name) + ": expected " + range + ", got " +
-                          describeObject(x.object));
+    throw ArgumentTypeError(std::string(name) + ": expected " + range + ", got " +
+                            describeObject(x.object));
   }
   int overflow = 0;
   const long long value = PyLong_AsLongLongAndOverflow(index.ptr(), &overflow);
@@ -253,7 +269,14 @@ inline std::string stringArg(nanobind::handle x, const char* name) {
   namespace nb = nanobind;
   if (!nb::isinstance<nb::str>(x))
     throw ArgumentTypeError(std::string(name) + ": expected a str, got " + describeObject(x));
-  std::string s = nb::cast<std::string>(x);
+  Py_ssize_t size = 0;
+  const char* utf8 = PyUnicode_AsUTF8AndSize(x.ptr(), &size);
+  if (!utf8) {  // e.g. a lone surrogate: not text that UTF-8 can carry
+    PyErr_Clear();
+    throw InvalidArgument(std::string(name) + ": expected text encodable as UTF-8, got " +
+                          describeObject(x));
+  }
+  std::string s(utf8, static_cast<std::size_t>(size));
   if (s.find('\0') != std::string::npos)
     throw InvalidArgument(std::string(name) + ": expected a str without NUL characters, got one "
                           "at position " + std::to_string(s.find('\0')));
@@ -293,7 +316,10 @@ T& objectArg(nanobind::handle x, const char* name, const char* what) {
   namespace nb = nanobind;
   if (!nb::isinstance<T>(x))
     throw ArgumentTypeError(std::string(name) + ": expected " + what + ", got " +
-                          describeObject(x));
+                            describeObject(x));
+  if (!nb::inst_ready(x))  // e.g. SystemModel.__new__(SystemModel): never constructed
+    throw ArgumentTypeError(std::string(name) + ": expected " + what +
+                            ", got an instance that was not initialised");
   return nb::cast<T&>(x);
 }
 

@@ -201,10 +201,13 @@ const char* kInitialEstimateChoices = "'zero', 'static_hold'";
 /// initial_estimate given as a name or as an InitialEstimate.
 InitialEstimate initialEstimateOf(nb::handle value) {
   if (nb::isinstance<InitialEstimate>(value)) return nb::cast<InitialEstimate>(value);
-  if (nb::isinstance<nb::str>(value)) {
-    const std::string name = nb::cast<std::string>(value);
+  if (nb::isinstance<nb::str>(value)) {  // a name: a wrong one is a wrong value, not type
+    const std::string name = bimanual::python::stringArg(value, "initial_estimate");
     if (name == "zero") return InitialEstimate::Zero;
     if (name == "static_hold") return InitialEstimate::StaticHold;
+    throw InvalidArgument(std::string("initial_estimate: expected one of ") +
+                          kInitialEstimateChoices + " (or a bimanual InitialEstimate), got " +
+                          nb::repr(value).c_str());
   }
   throw bimanual::python::ArgumentTypeError(std::string("initial_estimate: expected one of ") +
                         kInitialEstimateChoices + " (or a bimanual InitialEstimate), got " +
@@ -457,35 +460,39 @@ NB_MODULE(_core, m) {
           "from_urdf_file",
           [](nb::handle path, nb::handle frame_a, nb::handle frame_b, nb::handle space,
              nb::handle object, nb::handle locked, std::optional<ArrayLike> q_locked) {
+            const std::vector<std::string> locked_names = stringListArg(locked, "locked_joints");
             Vec q_lock;
             if (q_locked) {
               q_lock = vectorArg(*q_locked, "q_locked");
-              checkGiven(q_lock.size(), "q_locked", "one value per locked joint's configuration");
+              if (!locked_names.empty())  // with no joint locked, an empty q_locked is right
+                checkGiven(q_lock.size(), "q_locked", "the locked joints' configuration");
             }
             return SystemModel::fromUrdfFile(
                 stringArg(path, "path"), stringArg(frame_a, "frame_a"),
                 stringArg(frame_b, "frame_b"), taskSpaceArg(space),
                 objectArg<ObjectModel>(object, "object", kObjectWhat),
-                stringListArg(locked, "locked_joints"), q_lock);
+                locked_names, q_lock);
           },
           "path"_a.none(), "frame_a"_a.none(), "frame_b"_a.none(), "task_space"_a.none(), "object"_a.none(),
           "locked_joints"_a.none() = nb::list(), "q_locked"_a = nb::none(),
                   "Load the robot from a URDF file; locked_joints are fixed at q_locked "
-                  "(neutral if empty).")
+                  "(None: the neutral configuration).")
       .def_static(
           "from_urdf_string",
           [](nb::handle xml, nb::handle frame_a, nb::handle frame_b, nb::handle space,
              nb::handle object, nb::handle locked, std::optional<ArrayLike> q_locked) {
+            const std::vector<std::string> locked_names = stringListArg(locked, "locked_joints");
             Vec q_lock;
             if (q_locked) {
               q_lock = vectorArg(*q_locked, "q_locked");
-              checkGiven(q_lock.size(), "q_locked", "one value per locked joint's configuration");
+              if (!locked_names.empty())  // with no joint locked, an empty q_locked is right
+                checkGiven(q_lock.size(), "q_locked", "the locked joints' configuration");
             }
             return SystemModel::fromUrdfString(
                 stringArg(xml, "xml"), stringArg(frame_a, "frame_a"),
                 stringArg(frame_b, "frame_b"), taskSpaceArg(space),
                 objectArg<ObjectModel>(object, "object", kObjectWhat),
-                stringListArg(locked, "locked_joints"), q_lock);
+                locked_names, q_lock);
           },
           "xml"_a.none(), "frame_a"_a.none(), "frame_b"_a.none(), "task_space"_a.none(), "object"_a.none(),
           "locked_joints"_a.none() = nb::list(), "q_locked"_a = nb::none(),

@@ -70,8 +70,10 @@ TEST(Validation, UnreadableMassesNameTheLink) {
 TEST(Validation, NegativeMassOrInertiaNameTheLink) {
   EXPECT_EQ(messageOf<ModelFileError>([] { fromXml(chain("-1")); }),
             "urdf: link 'l2': expected a mass finite and >= 0 [kg], got -1");
+  // A rigid body's inertia is checked on the model's moving bodies (fixed links merged).
   EXPECT_NE(messageOf<ModelFileError>([] { fromXml(chain("1", "-0.1")); })
-                .find("urdf: link 'l2': expected a positive semidefinite rotational inertia"),
+                .find("robot: link 'l2' (joint 'j2'): expected a positive semidefinite "
+                      "rotational inertia"),
             std::string::npos);
 }
 

@@ -64,8 +64,8 @@ def test_negative_mass_and_inertia_name_the_link(tmp_path):
                        match=r"^urdf: link 'l2': expected a mass finite and >= 0 \[kg\], got -1$"):
         from_urdf(chain_urdf(mass="-1"))
     with pytest.raises(bimanual.ModelFileError,
-                       match=r"^urdf: link 'l2': expected a positive semidefinite rotational "
-                             r"inertia, got smallest principal moment -0\.1"):
+                       match=r"^robot: link 'l2' \(joint 'j2'\): expected a positive semidefinite "
+                             r"rotational inertia, got smallest principal moment -0\.1"):
         from_urdf(chain_urdf(ixx="-0.1"))
     path = tmp_path / "chain.urdf"
     path.write_text(chain_urdf(mass="nan"))
@@ -74,15 +74,27 @@ def test_negative_mass_and_inertia_name_the_link(tmp_path):
 
 
 def test_link_inertias_are_a_rigid_body_to_a_tolerance():
-    """Principal moments must be >= 0 and satisfy I3 <= I1 + I2 to 5 % of the robot's largest
-    link inertia (here 0.1): small errors of real URDFs pass, wrong inertias do not."""
-    from_urdf(chain_urdf(ixx="0.1", iyy="0.1", izz="0.204"))  # I3 - I1 - I2 = 0.004 < 0.005
-    with pytest.raises(bimanual.ModelFileError, match=r"^urdf: link 'l2': expected principal "
-                       r"moments satisfying the triangle inequality I3 <= I1 \+ I2"):
+    """A moving body's principal moments must be >= 0 and satisfy I3 <= I1 + I2 to 1 % of its
+    own moments or 0.25 % of the robot's largest (here 0.1): the rounding of printed inertias
+    and the errors of milligram links pass, wrong inertias do not."""
+    from_urdf(chain_urdf(ixx="0.1", iyy="0.1", izz="0.201"))  # I3 - I1 - I2 = 0.001 < 0.00201
+    with pytest.raises(bimanual.ModelFileError, match=r"^robot: link 'l2' \(joint 'j2'\): expected "
+                       r"principal moments satisfying the triangle inequality I3 <= I1 \+ I2"):
         from_urdf(chain_urdf(ixx="0.1", iyy="0.1", izz="0.5"))
-    from_urdf(chain_urdf(ixx="0.001", iyy="0.001", izz="0.001", ixy="0.002"))  # indefinite by 1e-3
+    from_urdf(chain_urdf(mass="1e-6", ixx="1e-7", iyy="1e-7", izz="1e-7", ixy="2e-7"))  # 1 mg
     with pytest.raises(bimanual.ModelFileError, match=r"positive semidefinite"):
         from_urdf(chain_urdf(ixx="0.01", iyy="0.01", izz="0.01", ixy="0.05"))
+
+
+def test_inertial_origin_is_three_decimal_numbers():
+    """urdfdom drops a link's whole <inertial> (its mass too) for anything else."""
+    good = chain_urdf()
+    for bad in ("0.1 0", "", "0x1p-4 0 0", "0.1 0 0 0", "nan 0 0"):
+        xml = good.replace('<origin xyz="0.1 0 0"/><mass value="1"/>',
+                           f'<origin xyz="{bad}"/><mass value="1"/>', 2)
+        with pytest.raises(bimanual.ModelFileError, match=r"expected three finite numbers for "
+                           r"<inertial> <origin xyz>"):
+            from_urdf(xml)
 
 
 @pytest.mark.parametrize("path", [

@@ -307,7 +307,8 @@ def readme_section(doc: dict) -> str:
     if terms:
         rows = [(sysinfo["name"], r) for sysinfo in terms["systems"] if not sysinfo.get("skipped")
                 for r in sysinfo["rows"]]
-        names = [r["algorithm"] for _, r in rows if _ == rows[0][0]]
+        names = list(dict.fromkeys(r["algorithm"] for _, r in rows))  # every robot's columns
+    if terms and rows:
         out += ["", f"The Pinocchio terms (M, h, J_a, J_b, J̇v) by algorithm, median µs "
                     f"(`bimanual_terms_bench`; all agree to {max(r['max_scaled_diff'] for _, r in rows):.0e}); "
                     f"the library uses **{terms['used']}**:", "",

@@ -290,21 +290,31 @@ def _scaling_rows(binary: Path, folder: Path, fast: bool, states: int, repeats: 
 TERMS_SYSTEMS = ("planar", "baxter", "talos")  #: the systems bimanual_terms_bench knows
 
 
-def run_terms_binary(binary: Path, robots: list[str], folder: Path, repeats: int) -> dict | None:
+def run_terms_binary(binary: Path, robots: list[str], folder: Path, repeats: int,
+                     skipped: list) -> dict | None:
     """Times Pinocchio's ways to compute the terms (bimanual_terms_bench, next to the step's
-    binary) on the robots it knows; None when it is not there or there is none to time."""
+    binary) on the robots it knows; None when it is not there, there is none to time, or it
+    fails (then the reason is in ``skipped``: the rest of the run stands)."""
     terms = binary.with_name("bimanual_terms_bench")
     systems = [r for r in robots if r in TERMS_SYSTEMS]
     if not systems or not (terms.is_file() and os.access(terms, os.X_OK)):
         return None
     out = folder / "terms.json"
-    from bimanual import example_robot_data_dir
+    cmd = [str(terms), "--systems", ",".join(systems), "--repeats", str(max(5, 5 * repeats)),
+           "--json", str(out)]
+    if any(r != "planar" for r in systems):
+        from bimanual import BimanualError, example_robot_data_dir
 
-    cmd = [str(terms), "--robots", str(example_robot_data_dir()), "--systems", ",".join(systems),
-           "--repeats", str(max(5, 5 * repeats)), "--json", str(out)]
+        try:
+            cmd += ["--robots", str(example_robot_data_dir())]
+        except BimanualError as e:
+            skipped.append({"method": "terms algorithms", "robot": "*", "reason": str(e)})
+            return None
     r = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    if r.returncode != 0:
-        raise RuntimeError(f"bimanual_terms_bench failed ({r.returncode}): {r.stderr.strip()}")
+    if r.returncode != 0 or not out.is_file():
+        skipped.append({"method": "terms algorithms", "robot": "*", "reason":
+                        f"bimanual_terms_bench failed ({r.returncode}): {r.stderr.strip()[-300:]}"})
+        return None
     return json.loads(out.read_text())
 
 
@@ -348,7 +358,7 @@ def run_benchmark(robots=ROBOTS, n_states: int = 300, repeats: int = 10, scaling
             log(f"bench: {name} done in {time.perf_counter() - t0:.1f} s "
                 f"({len(out.rows) - start} rows)")
         _finish_rows(out.rows, out.taus, out.reference_taus)
-        terms = run_terms_binary(bin_path, robots, folder, repeats) if bin_path else None
+        terms = run_terms_binary(bin_path, robots, folder, repeats, out.skipped) if bin_path else None
         if scaling and bin_path is not None:
             t0 = time.perf_counter()
             scaling_rows = _scaling_rows(bin_path, folder, fast, scaling_states, scaling_repeats)
