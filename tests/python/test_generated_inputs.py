@@ -1,5 +1,6 @@
 """Property-based tests of every public entry point with inputs that hypothesis draws
-(tests/reliability/generated_cases.py): for the array and number arguments of the API, any key
+(tests/reliability/generated_cases.py): for the array, number, integer, name, enum and object
+arguments of the API, any key
 of the scenario loader, any token of a Pinocchio archive and the command line's flags. Each
 example runs in its own forked worker (tests/reliability/runner.py), so that a crash or a hang
 is a failing example that hypothesis shrinks, not the end of the test session.

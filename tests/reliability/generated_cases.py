@@ -4,7 +4,8 @@ The enumerated cases (``cases.combine`` in the entry-point modules) try each arg
 public entry point with one fixed version of each kind of bad input: NaN at [0], 1e300 at [0],
 one size too many. Here hypothesis draws the version instead: NaN, inf or a huge number at any
 index, any magnitude above the input bound, any shape (empty included), any dtype and memory
-order, any Python object, for the same argument of the same call (a *site*: what ``combine``
+order, any Python object (for integer, name, enum and object arguments too), for the same
+argument of the same call (a *site*: what ``combine``
 recorded). A drawn input keeps the validity of its kind at that site where every enumerated
 input of the kind agrees (NaN anywhere is as invalid as NaN at [0]); otherwise either answer is
 acceptable, and only a crash, a hang, a NaN answer or an error that does not name the argument
@@ -49,6 +50,7 @@ class Site:
     validity: Tuple[Tuple[str, Optional[bool]], ...]  # (category, validity shared by its variants)
     expect: Tuple[str, ...]
     shape_expect: Tuple[str, ...]
+    kind: str = "array"  #: "array", "number", or "other" (an int, a name, an enum, an object)
 
     def valid_for(self, category: str) -> Optional[bool]:
         return dict(self.validity).get(category)
@@ -59,13 +61,18 @@ SITES: list = []  #: filled by cases.combine while the enumerated cases are gene
 
 def record(target: str, name: str, fn: Callable, valid: dict, mutate: str, variants: Sequence,
            expect: Sequence[str], shape_expect: Sequence[str]) -> None:
-    """Called by ``cases.combine``: keep the site if its valid value is an array or a number."""
+    """Called by ``cases.combine``: keep the site, with the kind of its valid value."""
     control = [v for v in variants if v[0] == "control"]
     if not control:
         return
     value = control[0][2]
-    if not (isinstance(value, np.ndarray) and value.dtype.kind == "f" and value.ndim in (1, 2)) \
-            and not (isinstance(value, float) and not isinstance(value, bool)):
+    if isinstance(value, np.ndarray) and value.dtype.kind == "f" and value.ndim in (1, 2):
+        kind = "array"
+    elif isinstance(value, float):
+        kind = "number"
+    elif isinstance(value, (int, str)) or type(value).__module__.startswith("bimanual"):
+        kind = "other"  # an integer, a name, an enum member, a bimanual object
+    else:
         return
     by_key = {}
     for category, label, _, ok in variants:
@@ -75,7 +82,7 @@ def record(target: str, name: str, fn: Callable, valid: dict, mutate: str, varia
     # A kind keeps its validity only where all its enumerated variants agree.
     validity = tuple((c, next(iter(oks)) if len(oks) == 1 else None) for c, oks in by_key.items())
     SITES.append(Site(target, name, fn, dict(valid), mutate, value, validity, tuple(expect),
-                      tuple(shape_expect)))
+                      tuple(shape_expect), kind))
 
 
 def sites() -> list:
@@ -164,13 +171,36 @@ def _number_mutation(draw, site: Site):
 
 
 @st.composite
+def _other_mutation(draw, site: Site):
+    """(category, label, value) for an integer, name, enum or object argument: any Python value
+    of another or the same type. Either answer may be right (an int for an int), but never a
+    crash, a hang or an error that does not name the argument."""
+    import bimanual
+
+    value = draw(st.one_of(
+        st.none(), st.booleans(), st.integers(-2**70, 2**70), st.floats(),
+        st.text(max_size=12), st.binary(max_size=6), st.lists(st.integers(), max_size=3),
+        st.dictionaries(st.text(max_size=3), st.integers(), max_size=2),
+        st.sampled_from([bimanual.ObjectModel(), bimanual.CostKind.TORQUE, bimanual.TaskSpace.PLANAR,
+                         bimanual.Route.PAPER, bimanual.PlanarPaperParameters(), object()])))
+    return "wrong type", type(value).__name__, value
+
+
+@st.composite
 def generated_case(draw, only: Optional[Sequence[Site]] = None):
     """A Case: a site, and an input of one kind drawn for its argument."""
     pool = list(only) if only is not None else sites()
     site = draw(st.sampled_from(pool))
-    mutation = _number_mutation(site) if isinstance(site.value, float) else _array_mutation(site)
+    mutation = {"number": _number_mutation, "array": _array_mutation,
+                "other": _other_mutation}[site.kind](site)
     category, label, value = draw(mutation)
     number = isinstance(site.value, float)
+    if site.kind == "other":
+        kw = dict(site.valid)
+        kw[site.mutate] = value
+        return Case(category, site.target,
+                    f"{site.name}({site.mutate}=drawn {label} #{_digest(value)})", None,
+                    site.expect, run=lambda fn=site.fn, kw=kw: fn(**kw))
     valid = site.valid_for(category)
     if category == "extreme value":  # as the enumerated 1e300
         valid = site.valid_for("extreme value/1e300" if number else "extreme value/1e300 at [0]")
