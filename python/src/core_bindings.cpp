@@ -229,6 +229,23 @@ void checkNonEmpty(const CMRef& X, const char* name) {
                           std::to_string(X.rows()) + ", " + std::to_string(X.cols()) + ")");
 }
 
+/// SystemModel::fromUrdfFile or fromUrdfString (`load`), with the arguments checked by name.
+template <typename Load>
+SystemModel fromUrdf(Load load, nb::handle source, const char* source_name, nb::handle frame_a,
+                     nb::handle frame_b, nb::handle space, nb::handle object, nb::handle locked,
+                     const std::optional<ArrayLike>& q_locked) {
+  const std::vector<std::string> locked_names = stringListArg(locked, "locked_joints");
+  Vec q_lock;
+  if (q_locked) {
+    q_lock = vectorArg(*q_locked, "q_locked");
+    if (!locked_names.empty())  // with no joint locked, an empty q_locked is right
+      checkGiven(q_lock.size(), "q_locked", "the locked joints' configuration");
+  }
+  return load(stringArg(source, source_name), stringArg(frame_a, "frame_a"),
+              stringArg(frame_b, "frame_b"), taskSpaceArg(space),
+              objectArg<ObjectModel>(object, "object", kObjectWhat), locked_names, q_lock);
+}
+
 nb::dict termsDict(const Workspace& ws) {
   nb::dict d;
   const auto& r = ws.robot;
@@ -460,18 +477,8 @@ NB_MODULE(_core, m) {
           "from_urdf_file",
           [](nb::handle path, nb::handle frame_a, nb::handle frame_b, nb::handle space,
              nb::handle object, nb::handle locked, std::optional<ArrayLike> q_locked) {
-            const std::vector<std::string> locked_names = stringListArg(locked, "locked_joints");
-            Vec q_lock;
-            if (q_locked) {
-              q_lock = vectorArg(*q_locked, "q_locked");
-              if (!locked_names.empty())  // with no joint locked, an empty q_locked is right
-                checkGiven(q_lock.size(), "q_locked", "the locked joints' configuration");
-            }
-            return SystemModel::fromUrdfFile(
-                stringArg(path, "path"), stringArg(frame_a, "frame_a"),
-                stringArg(frame_b, "frame_b"), taskSpaceArg(space),
-                objectArg<ObjectModel>(object, "object", kObjectWhat),
-                locked_names, q_lock);
+            return fromUrdf(&SystemModel::fromUrdfFile, path, "path", frame_a, frame_b, space, object,
+                            locked, q_locked);
           },
           "path"_a.none(), "frame_a"_a.none(), "frame_b"_a.none(), "task_space"_a.none(), "object"_a.none(),
           "locked_joints"_a.none() = nb::list(), "q_locked"_a = nb::none(),
@@ -481,18 +488,8 @@ NB_MODULE(_core, m) {
           "from_urdf_string",
           [](nb::handle xml, nb::handle frame_a, nb::handle frame_b, nb::handle space,
              nb::handle object, nb::handle locked, std::optional<ArrayLike> q_locked) {
-            const std::vector<std::string> locked_names = stringListArg(locked, "locked_joints");
-            Vec q_lock;
-            if (q_locked) {
-              q_lock = vectorArg(*q_locked, "q_locked");
-              if (!locked_names.empty())  // with no joint locked, an empty q_locked is right
-                checkGiven(q_lock.size(), "q_locked", "the locked joints' configuration");
-            }
-            return SystemModel::fromUrdfString(
-                stringArg(xml, "xml"), stringArg(frame_a, "frame_a"),
-                stringArg(frame_b, "frame_b"), taskSpaceArg(space),
-                objectArg<ObjectModel>(object, "object", kObjectWhat),
-                locked_names, q_lock);
+            return fromUrdf(&SystemModel::fromUrdfString, xml, "xml", frame_a, frame_b, space, object,
+                            locked, q_locked);
           },
           "xml"_a.none(), "frame_a"_a.none(), "frame_b"_a.none(), "task_space"_a.none(), "object"_a.none(),
           "locked_joints"_a.none() = nb::list(), "q_locked"_a = nb::none(),
