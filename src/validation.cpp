@@ -174,6 +174,7 @@ void validateRobotModel(const pinocchio::Model& model, const std::string& source
   sized(model.nvs.size(), "nvs");
   sized(model.idx_vExtendeds.size(), "idx_vExtendeds");
   sized(model.nvExtendeds.size(), "nvExtendeds");
+  sized(model.supports.size(), "supports");
   if (model.nq < 0 || model.nv < 0) fail("expected nq, nv >= 0, got negative sizes");
   int nq = 0, nv = 0, nv_extended = 0;
   for (std::size_t j = 1; j < nj; ++j) {
@@ -204,6 +205,16 @@ void validateRobotModel(const pinocchio::Model& model, const std::string& source
            " and equal to the model's idx_vExtendeds, nvExtendeds entries, got " +
            std::to_string(model.idx_vExtendeds[j]) + ", " + std::to_string(model.nvExtendeds[j]) +
            " (an inconsistent model)");
+    // supports[j]: the joints from the universe to j along the parents (Pinocchio's loader and
+    // several algorithms index with it)
+    const auto& support = model.supports[j];
+    bool chain = !support.empty() && support.size() <= j + 1 && support.back() == j;
+    for (std::size_t i = support.size(); chain && i-- > 1;)
+      chain = support[i - 1] == model.parents[support[i]];
+    if (chain) chain = support.front() == 0;
+    if (!chain)
+      fail(who + ": expected supports[" + std::to_string(j) +
+           "] to be the chain of parent joints from the universe to it (an inconsistent model)");
     nq += jm.nq();
     nv += jm.nv();
     nv_extended += jm.nvExtended();

@@ -244,3 +244,37 @@ def test_corrupted_archives_never_crash():
     assert outcomes["token 159 -> 1e9"] == "ModelFileError", outcomes
     assert outcomes["truncated"] == "ModelFileError"
     assert outcomes["garbage"] == "ModelFileError"
+    # an index edited out of range inside the model's range of numbers: Pinocchio's loader writes
+    # outside a buffer while reading it, so only the probe process may read it; the refusal and
+    # its message come from there
+    assert outcomes["token 40 3 -> 1003"] == "ModelFileError", outcomes
+    assert "idx_vs" in messages["token 40 3 -> 1003"], messages["token 40 3 -> 1003"]
+
+
+def test_archive_probe_with_sigchld_ignored():
+    """A caller that ignores SIGCHLD keeps no exit status of the probe process: its verdict on
+    the pipe still decides (a good archive builds, a bad one is refused with the model check's
+    message)."""
+    script = textwrap.dedent(
+        """
+        import signal, sys
+        import bimanual
+        signal.signal(signal.SIGCHLD, signal.SIG_IGN)
+        paper = bimanual.paper_planar_system("paper")
+        archive = paper.serialized_robot()
+        s = bimanual.SystemModel.from_serialized_robot(archive, "a_hand", "b_hand",
+                                                       bimanual.TaskSpace.PLANAR, paper.object)
+        assert s.nv == paper.nv
+        tokens = archive.split(" ")
+        tokens[40] = str(int(tokens[40]) + 1000)
+        try:
+            bimanual.SystemModel.from_serialized_robot(" ".join(tokens), "a_hand", "b_hand",
+                                                       bimanual.TaskSpace.PLANAR, paper.object)
+        except bimanual.ModelFileError as e:
+            print("REFUSED", e)
+        """
+    )
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "REFUSED robot: joint 'b_joint1'" in proc.stdout and "idx_vs" in proc.stdout, proc.stdout
