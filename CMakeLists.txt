@@ -44,6 +44,7 @@ set(BIMANUAL_SOURCES
   src/force_decomposition.cpp
   src/object_task.cpp
   src/structured_route.cpp
+  src/internal_forces.cpp
   src/controller.cpp
   src/time_delay_estimation.cpp
   src/paper_planar_system.cpp

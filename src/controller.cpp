@@ -62,6 +62,13 @@ ControllerSettings completeSettings(const SystemModel& s, ControllerSettings c) 
         c.closure_tolerance < 1))
     throw InvalidArgument("closure_tolerance: expected a number in (0, 1), got " +
                           detail::fmt(c.closure_tolerance));
+  if (c.squeeze_des.size() > k)
+    throw InvalidArgument("squeeze_des: expected at most k = " + std::to_string(k) +
+                          " internal-force coordinates (squeeze first), got " +
+                          std::to_string(c.squeeze_des.size()));
+  if (c.squeeze_des.size() > 0)
+    detail::checkVector(c.squeeze_des, c.squeeze_des.size(), "squeeze_des",
+                        "internal-force coordinates");
   if (s.nv() < 2 * k)
     throw InvalidArgument("robot: eq. (21) needs nv >= 2k = " + std::to_string(2 * k) +
                           " degrees of freedom, got nv = " + std::to_string(s.nv()));
@@ -79,7 +86,8 @@ Controller::Controller(const SystemModel& system, const ControllerSettings& sett
       q_(system_->neutralConfiguration()),
       v_(Eigen::VectorXd::Zero(system_->nv())),
       a_des_(Eigen::VectorXd::Constant(system_->nv(), std::numeric_limits<double>::quiet_NaN())),
-      closure_(Eigen::VectorXd::Zero(system_->k())) {
+      closure_(Eigen::VectorXd::Zero(system_->k())),
+      family_(system_->k(), system_->nu()) {
   ws_.inverse_dynamics.W_llt.compute(settings_.W_tau);
   ws_.tau0 = -settings_.b_tau;
   // The structured route needs S square and invertible (tested once, here); otherwise the paper's.
@@ -87,6 +95,31 @@ Controller::Controller(const SystemModel& system, const ControllerSettings& sett
       makeStructuredSetup(system_->actuation(), settings_.W_tau, ws_.tau0, settings_.W_lambda,
                           system_->k(), settings_.rank_tolerance, structured_setup_))
     active_route_ = Route::Structured;
+  // The internal-force family needs tau = S^-T u (S square and invertible).
+  const Eigen::MatrixXd& S = system_->actuation();
+  if (S.rows() == S.cols()) {
+    if (S.isIdentity(0.0)) {
+      family_capable_ = true;
+    } else {
+      Eigen::FullPivLU<Eigen::MatrixXd> lu(S);
+      lu.setThreshold(settings_.rank_tolerance);
+      if (lu.isInvertible()) {
+        family_capable_ = true;
+        S_inv_T_ = lu.inverse().transpose();
+      }
+    }
+  }
+  try {
+    if_frame_ = bimanual::internalForceFrame(system_->taskSpace(), system_->object());
+    if_frame_ok_ = true;
+  } catch (const InvalidArgument&) {
+    if (settings_.squeeze_des.size() > 0) throw;
+  }
+  uses_family_ = settings_.squeeze_des.size() > 0;
+  if (uses_family_ && !family_capable_)
+    throw InvalidArgument("squeeze_des: the internal-force family needs a square invertible "
+                          "actuation S, got S of size " + std::to_string(S.rows()) + " x " +
+                          std::to_string(S.cols()));
 }
 
 bool Controller::checkState(const Eigen::Ref<const Eigen::VectorXd>& q,
@@ -227,7 +260,9 @@ const Eigen::VectorXd& Controller::computeDesiredAcceleration(const ObjectRefere
 
 bool Controller::torque(StepReport& r) {
   inspection_ready_ = false;
+  family_ready_ = false;
   if (!(structured() ? structuredTorque(r) : paperTorque(r))) return false;
+  if (uses_family_ && !internalForceStage(r)) return false;
   computeForceDecomposition(ws_.grasp.G_o, ws_.contact.lambda, ws_.split);
   const bool tau_ok = ws_.inverse_dynamics.tau.allFinite();
   if (!tau_ok || !ws_.contact.lambda.allFinite()) {
@@ -376,7 +411,9 @@ const Eigen::VectorXd& Controller::computeTorque(const Eigen::Ref<const Eigen::V
     throwIfFailed(report_);
   }
   a_des_ = a_des;
+  step_ok_ = false;
   if (!torque(report_)) throwIfFailed(report_);
+  step_ok_ = true;
   return ws_.inverse_dynamics.tau;
 }
 
@@ -403,7 +440,96 @@ bool Controller::checkClosure(const Eigen::Ref<const Eigen::VectorXd>& a, StepRe
   return false;
 }
 
+bool Controller::formFamily(StepReport& r) const {
+  const SystemModel& s = *system_;
+  const int k = s.k(), nu = s.nu();
+  ForceFamily& f = family_;
+  internalForceMap(s.taskSpace(), if_frame_, ws_.grasp.R_o, f.Z);
+  if (!internalForceBasis(ws_.grasp_jacobian.G_ab, settings_.rank_tolerance, f)) {
+    r.status = Status::Singular;
+    r.check = Check::InternalForces;
+    r.what = "Z E (internal-force coordinates)";
+    r.value = 0;
+    r.bound = settings_.rank_tolerance;
+    return false;
+  }
+  // T = -S^-T J_g^T V_a
+  auto JtV = f.WT.topRows(nu);
+  JtV.noalias() = -ws_.grasp_jacobian.J_g.transpose() * f.V.topRows(k);
+  if (S_inv_T_.size() == 0)
+    f.T = JtV;
+  else
+    f.T.noalias() = S_inv_T_ * JtV;
+  // Hessian of the cost in z
+  if (settings_.cost == CostKind::ContactForce) {
+    auto WV = f.WT.topRows(2 * k);
+    WV.noalias() = settings_.W_lambda * f.V;
+    f.H.noalias() = f.V.transpose() * WV;
+  } else {
+    auto WT = f.WT.topRows(nu);
+    WT.noalias() = settings_.W_tau * f.T;
+    f.H.noalias() = f.T.transpose() * WT;
+  }
+  const Eigen::VectorXd& lambda = ws_.contact.lambda;
+  const Eigen::VectorXd& tau = ws_.inverse_dynamics.tau;
+  f.z_opt.noalias() = f.Z * lambda;
+  f.z = f.z_opt;
+  f.lambda_0 = lambda;
+  f.lambda_0.noalias() -= f.V * f.z_opt;
+  f.tau_0 = tau;
+  f.tau_0.noalias() -= f.T * f.z_opt;
+  family_ready_ = true;
+  return true;
+}
+
+bool Controller::internalForceStage(StepReport& r) {
+  if (!formFamily(r)) return false;
+  ForceFamily& f = family_;
+  if (settings_.squeeze_des.size() > 0 && !internalForceSetpoint(settings_.squeeze_des, f)) {
+    r.status = Status::Singular;
+    r.check = Check::InternalForces;
+    r.what = "squeeze_des (the cost's Hessian over the free internal-force coordinates)";
+    r.bound = settings_.rank_tolerance;
+    return false;
+  }
+  // tau and lambda at the chosen z: the optimum plus the family's change from z*
+  const int k = system_->k();
+  f.kv = f.z - f.z_opt;
+  ContactForce& cf = ws_.contact;
+  cf.lambda.noalias() += f.V * f.kv;
+  ws_.inverse_dynamics.tau.noalias() += f.T * f.kv;
+  cf.lambda_a = cf.lambda.head(k);
+  cf.lambda_b = cf.lambda.tail(k);
+  return true;
+}
+
+const InternalForceFrame& Controller::internalForceFrame() const {
+  if (!if_frame_ok_)  // rethrows the reason
+    bimanual::internalForceFrame(system_->taskSpace(), system_->object());
+  return if_frame_;
+}
+
+const ForceFamily& Controller::forceFamily() const {
+  if (!family_capable_)
+    throw InvalidArgument("forceFamily: the internal-force family needs a square invertible "
+                          "actuation S, got S of size " +
+                          std::to_string(system_->actuation().rows()) + " x " +
+                          std::to_string(system_->actuation().cols()));
+  internalForceFrame();
+  if (!step_ok_)
+    throw CallOrderError("forceFamily: needs a successful step first (step or try_step)");
+  if (!family_ready_) {
+    StepReport r;
+    if (!formFamily(r)) throwIfFailed(r);
+  }
+  return family_;
+}
+
+const Eigen::VectorXd& Controller::internalForces() const { return forceFamily().z; }
+
 Status Controller::fail(StepReport& r) {
+  step_ok_ = false;
+  family_ready_ = false;
   const double nan = std::numeric_limits<double>::quiet_NaN();
   ws_.inverse_dynamics.tau.setConstant(nan);
   ws_.contact.lambda.setConstant(nan);
@@ -423,7 +549,8 @@ Status Controller::stepFromRobotTermsNoThrow(const ObjectReference& reference,
     return fail(report_);
   a_des_ = ws_.task.a_des;
   if (!checkClosure(ws_.task.a_des, report_) || !torque(report_)) return fail(report_);
-  return Status::Ok;
+  step_ok_ = true;
+  return report_.status;
 }
 
 const Eigen::VectorXd& Controller::stepFromRobotTerms(const ObjectReference& reference) {
@@ -431,7 +558,7 @@ const Eigen::VectorXd& Controller::stepFromRobotTerms(const ObjectReference& ref
     throw CallOrderError(
         "stepFromRobotTerms: call computeRobotTerms(q, v) (Python: compute_robot_terms) first");
   report_ = StepReport{};
-  if (stepFromRobotTermsNoThrow(reference, false) != Status::Ok) throwIfFailed(report_);
+  if (!succeeded(stepFromRobotTermsNoThrow(reference, false))) throwIfFailed(report_);
   return ws_.inverse_dynamics.tau;
 }
 
@@ -448,7 +575,7 @@ Status Controller::tryStep(const Eigen::Ref<const Eigen::VectorXd>& q,
 const Eigen::VectorXd& Controller::step(const Eigen::Ref<const Eigen::VectorXd>& q,
                                         const Eigen::Ref<const Eigen::VectorXd>& v,
                                         const ObjectReference& reference) {
-  if (tryStep(q, v, reference) != Status::Ok) throwIfFailed(report_);
+  if (!succeeded(tryStep(q, v, reference))) throwIfFailed(report_);
   return ws_.inverse_dynamics.tau;
 }
 

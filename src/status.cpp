@@ -15,6 +15,9 @@ const char* toString(Status status) {
     case Status::Singular: return "Singular";
     case Status::InvalidInput: return "InvalidInput";
     case Status::NonFinite: return "NonFinite";
+    case Status::Constrained: return "Constrained";
+    case Status::Relaxed: return "Relaxed";
+    case Status::Infeasible: return "Infeasible";
   }
   return "unknown status";
 }
@@ -103,14 +106,29 @@ std::string describe(const StepReport& r) {
                        "configuration); smallest pivot |diag(R)| = "
           << fmt(r.pivot);
       break;
+    case Check::InternalForces:
+      msg << r.what << ": the internal-force coordinates are undefined here (pivot "
+          << fmt(r.value) << " <= " << fmt(r.bound)
+          << "): the grasp points coincide, or the cost does not fix the free coordinates";
+      break;
+    case Check::Limits:
+      msg << "limits: no torque within the limits realises the object's motion, even with the "
+             "posture and the object's acceleration relaxed; "
+          << r.what;
+      if (r.index >= 0) msg << " (row " << r.index << ")";
+      msg << " stays violated by " << fmt(r.value) << " (tolerance " << fmt(r.bound) << ")";
+      break;
   }
   return msg.str();
 }
 
 void throwIfFailed(const StepReport& r) {
   switch (r.status) {
-    case Status::Ok: return;
+    case Status::Ok:
+    case Status::Constrained:
+    case Status::Relaxed: return;
     case Status::InvalidInput: throw InvalidArgument(describe(r));
+    case Status::Infeasible: throw LimitsInfeasible(describe(r));
     case Status::Singular:
     case Status::NonFinite: throw SingularConfiguration(describe(r));
   }

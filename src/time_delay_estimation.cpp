@@ -277,7 +277,7 @@ const Eigen::VectorXd& ModelFreeController::step(const Eigen::Ref<const Eigen::V
                                                  const Eigen::Ref<const Eigen::VectorXd>& v,
                                                  const ObjectReference& reference,
                                                  const Eigen::Ref<const Eigen::VectorXd>& a_measured) {
-  if (tryStep(q, v, reference, a_measured) != Status::Ok) throwIfFailed(report_);
+  if (!succeeded(tryStep(q, v, reference, a_measured))) throwIfFailed(report_);
   return tau_;
 }
 

@@ -34,6 +34,7 @@
 #include "bimanual/force_decomposition.hpp"
 #include "bimanual/grasp_jacobian.hpp"
 #include "bimanual/grasp_map.hpp"
+#include "bimanual/internal_forces.hpp"
 #include "bimanual/inverse_dynamics.hpp"
 #include "bimanual/object_task.hpp"
 #include "bimanual/projector.hpp"
@@ -61,6 +62,11 @@ struct ControllerSettings {
   /// Route::Structured (default): the k-dimensional route when S is square and invertible, else
   /// the paper's route; Route::Paper: always the paper's route (the reference).
   Route route = Route::Structured;
+  /// Internal-force setpoint (internal_forces.hpp): the leading coordinates of z that the step
+  /// holds, e.g. (20) for a squeeze of 20 N, or (20, 0) for 20 N without twist; the cost is
+  /// minimised over the others in closed form. Empty (default): none. At most k entries
+  /// [N, then N m]; needs S square and invertible.
+  Eigen::VectorXd squeeze_des;
 };
 
 /// Every buffer of one control step, named after the paper's symbols.
@@ -153,6 +159,19 @@ class Controller {
   const Eigen::MatrixXd& weight() const;
   const Eigen::VectorXd& tau0() const;
 
+  /// The internal-force axes of the grasp pair (object frame), from the object's grasp
+  /// placements. Throws InvalidArgument when the grasp points coincide.
+  const InternalForceFrame& internalForceFrame() const;
+  /// The internal forces z = Z lambda of the last step (internal_forces.hpp; squeeze, twist and
+  /// grasp moments in N and N m). Formed on request when the step did not need them (no
+  /// setpoint, no limit). Throws CallOrderError before a successful step.
+  const Eigen::VectorXd& internalForces() const;
+  /// The affine family of the last step: lambda = lambda_0 + V z, tau = tau_0 + T z, the cost's
+  /// Hessian H in z and its optimum z* (internal_forces.hpp). Formed on request like
+  /// internalForces(). Throws CallOrderError before a successful step, InvalidArgument when S is
+  /// not square and invertible (no such family).
+  const ForceFamily& forceFamily() const;
+
   /// Checks an object reference (sizes, finite values, |x| <= kInputBound, rotation matrix).
   void checkReference(const ObjectReference& reference) const;
   /// The same without exceptions: false and the detail in `report`. Allocates nothing.
@@ -184,6 +203,12 @@ class Controller {
   bool checkClosure(const Eigen::Ref<const Eigen::VectorXd>& a, StepReport& report);
   Status stepFromRobotTermsNoThrow(const ObjectReference& reference, bool reference_checked);
   Status fail(StepReport& report);  // poisons the outputs with NaN, returns report.status
+  /// The affine family at the last step's solution (ws_ results): Z, V, T, H, z* and z = z*;
+  /// false with the detail in `report` when Z E is singular. Allocates nothing.
+  bool formFamily(StepReport& report) const;
+  /// The internal-force stage of a step: the family, the setpoint, then tau and lambda of the
+  /// chosen z. Allocates nothing.
+  bool internalForceStage(StepReport& report);
   void computeTermsFromRobotTerms();
 
   std::shared_ptr<const SystemModel> system_;
@@ -202,6 +227,16 @@ class Controller {
   StepReport report_;               ///< of the last step or stage
   Eigen::VectorXd closure_;         ///< (k) J_g a_des + Jdot_g v
   double closure_residual_ = 0;
+  /// The internal-force coordinates: the axes (when the grasp points are distinct), S^-T for
+  /// the family (empty when S = I), and whether a step needs them (a setpoint is set).
+  InternalForceFrame if_frame_;
+  bool if_frame_ok_ = false;
+  bool family_capable_ = false;  ///< S square and invertible
+  Eigen::MatrixXd S_inv_T_;
+  bool uses_family_ = false;
+  mutable ForceFamily family_;
+  mutable bool family_ready_ = false;  ///< family_ holds the last step's family
+  bool step_ok_ = false;               ///< the last step succeeded
 };
 
 }  // namespace bimanual

@@ -39,6 +39,13 @@ class SingularConfiguration : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+/// No torque within the controller's limits (torque, friction cones, grip force) realises the
+/// object's motion, even relaxed (Status::Infeasible).
+class LimitsInfeasible : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
 /// A method called before the one it needs (e.g. computeTorque before computeTerms).
 class CallOrderError : public std::logic_error {
  public:

@@ -11,13 +11,28 @@
 
 namespace bimanual {
 
-/// Outcome of a step. The limits issue extends it with Constrained, Relaxed and Infeasible.
+/// Outcome of a step. Ok, Constrained and Relaxed give valid tau, lambda and a_des; the others
+/// leave them NaN.
 enum class Status {
-  Ok,            ///< tau, lambda and a_des are valid
+  Ok,            ///< tau, lambda and a_des are valid; no limit bound (or none is set): analytic
   Singular,      ///< a rank test failed, or a_des violates the closure constraint: no valid tau
   InvalidInput,  ///< an argument of the wrong size, non-finite, overflowing, or not a rotation
   NonFinite,     ///< the computation gave non-finite tau or lambda from valid inputs
+  /// The analytic optimum broke a limit (torque, friction cone, grip force): tau and lambda are
+  /// the optimum of the k-variable QP over the internal forces within all limits.
+  Constrained,
+  /// No internal force satisfies the limits at a_des: a_des was changed in least squares (first
+  /// its posture part in the null space of K, then the object's acceleration), the grasp
+  /// constraints kept, and tau, lambda and a_des satisfy every limit.
+  Relaxed,
+  /// Not even a relaxed a_des satisfies the limits: no valid tau (the report names the limit).
+  Infeasible,
 };
+
+/// True for the statuses with a valid tau, lambda and a_des: Ok, Constrained, Relaxed.
+inline bool succeeded(Status s) {
+  return s == Status::Ok || s == Status::Constrained || s == Status::Relaxed;
+}
 
 /// Which test failed; selects the message of describe().
 enum class Check {
@@ -44,6 +59,13 @@ enum class Check {
   /// for the step's own a_des, InvalidInput for a caller's (Controller::computeTorque)
   Closure,
   NonFiniteResult,   ///< `what` (tau or lambda) has a non-finite entry `index`
+  /// The internal-force coordinates (internal_forces.hpp) are undefined: Z E singular
+  /// (`value` = its pivot, `bound` the relative rank_tolerance), or the cost's Hessian over the
+  /// coordinates a squeeze setpoint leaves free is not positive definite.
+  InternalForces,
+  /// Status Infeasible: limit `what` (row `index`) cannot be met; `value` = the smallest
+  /// violation the solver reached, `bound` its tolerance.
+  Limits,
 };
 
 /// Detail of the last step's failure (all fields valid until the next step). Fixed size, no heap:
@@ -65,7 +87,7 @@ struct StepReport {
   /// and non-finite checks name); 0 before the factorisations ran.
   double pivot = 0;
 
-  bool ok() const { return status == Status::Ok; }
+  bool ok() const { return succeeded(status); }
 };
 
 /// Inputs above this magnitude are rejected by name (Check::Overflow), in the step and in every
@@ -74,14 +96,15 @@ struct StepReport {
 /// double (DBL_MAX = 1.8e308). No physical quantity of a robot comes near it in SI units.
 inline constexpr double kInputBound = 1e100;
 
-/// "Ok", "Singular", "InvalidInput", "NonFinite".
+/// "Ok", "Singular", "InvalidInput", "NonFinite", "Constrained", "Relaxed", "Infeasible".
 const char* toString(Status status);
 
 /// The message of a failed report, as the throwing layer raises it (allocates).
 std::string describe(const StepReport& report);
 
 /// Throws the library's exception for a failed report: InvalidArgument for InvalidInput,
-/// SingularConfiguration for Singular and NonFinite. Does nothing for Status::Ok.
+/// SingularConfiguration for Singular, NonFinite and Infeasible. Does nothing for the statuses
+/// that succeeded (Ok, Constrained, Relaxed).
 void throwIfFailed(const StepReport& report);
 
 }  // namespace bimanual

@@ -49,6 +49,7 @@ PyObject* g_unknown_frame = nullptr;
 PyObject* g_model_file = nullptr;
 PyObject* g_singular = nullptr;
 PyObject* g_call_order = nullptr;
+PyObject* g_infeasible = nullptr;
 
 PyObject* newException(nb::module_& m, const char* name, PyObject* bases, const char* doc) {
   const std::string qualified = std::string("bimanual.") + name;
@@ -334,6 +335,10 @@ NB_MODULE(_core, m) {
   g_singular = newException(m, "SingularConfigurationError",
                             PyTuple_Pack(2, g_error, PyExc_RuntimeError),
                             "A configuration at which the method is undefined (rank loss).");
+  g_infeasible = newException(m, "LimitsInfeasibleError",
+                              PyTuple_Pack(2, g_error, PyExc_RuntimeError),
+                              "No torque within the controller's limits realises the object's "
+                              "motion, even relaxed (Status.INFEASIBLE).");
   g_call_order = newException(m, "CallOrderError", PyTuple_Pack(2, g_error, PyExc_RuntimeError),
                               "A method called before the one it needs (compute_terms first).");
   nb::register_exception_translator([](const std::exception_ptr& p, void*) {
@@ -349,6 +354,8 @@ NB_MODULE(_core, m) {
       PyErr_SetString(g_invalid, e.what());
     } catch (const SingularConfiguration& e) {
       PyErr_SetString(g_singular, e.what());
+    } catch (const LimitsInfeasible& e) {
+      PyErr_SetString(g_infeasible, e.what());
     } catch (const CallOrderError& e) {
       PyErr_SetString(g_call_order, e.what());
     }
@@ -383,7 +390,15 @@ NB_MODULE(_core, m) {
       .value("INVALID_INPUT", Status::InvalidInput,
              "an argument of the wrong size, non-finite, overflowing, or not a rotation")
       .value("NON_FINITE", Status::NonFinite,
-             "the computation gave non-finite tau or lambda from valid inputs");
+             "the computation gave non-finite tau or lambda from valid inputs")
+      .value("CONSTRAINED", Status::Constrained,
+             "the analytic optimum broke a limit: tau, lambda are the QP optimum over the "
+             "internal forces within all limits")
+      .value("RELAXED", Status::Relaxed,
+             "no internal force met the limits at a_des: a_des relaxed (posture, then the "
+             "object's acceleration), every limit met")
+      .value("INFEASIBLE", Status::Infeasible,
+             "not even a relaxed a_des meets the limits: no valid tau");
   nb::enum_<Check>(m, "Check", "Which test of a step failed (StepReport.check).")
       .value("NONE", Check::None)
       .value("SIZE", Check::Size)
@@ -398,7 +413,9 @@ NB_MODULE(_core, m) {
       .value("ACTUATION_RANK", Check::ActuationRank)
       .value("NOT_CONVEX", Check::NotConvex)
       .value("CLOSURE", Check::Closure)
-      .value("NON_FINITE_RESULT", Check::NonFiniteResult);
+      .value("NON_FINITE_RESULT", Check::NonFiniteResult)
+      .value("INTERNAL_FORCES", Check::InternalForces)
+      .value("LIMITS", Check::Limits);
   nb::class_<StepReport>(m, "StepReport",
                          "What the last step found (Controller.last_report): status, the failed "
                          "check, the argument or matrix at fault (what), the entry (index, col), "
@@ -659,7 +676,7 @@ NB_MODULE(_core, m) {
              std::optional<ArrayLike> W_tau, std::optional<ArrayLike> b_tau,
              std::optional<ArrayLike> W_lambda, ArrayLike kp, ArrayLike kd, ArrayLike posture_kp,
              ArrayLike posture_kd, std::optional<ArrayLike> q_posture, ArrayLike rank_tolerance,
-             nb::handle route) {
+             nb::handle route, std::optional<ArrayLike> squeeze_des) {
             const SystemModel& system = systemArg(system_in, "system");
             const std::string nu = std::to_string(system.nu()), k2 = std::to_string(2 * system.k());
             ControllerSettings s;
@@ -687,19 +704,32 @@ NB_MODULE(_core, m) {
             }
             s.rank_tolerance = numberArg(rank_tolerance, "rank_tolerance");
             s.route = enumArg<Route>(route, "route", kRouteWhat);
+            if (squeeze_des) {
+              double x = 0;
+              if (scalarArg(*squeeze_des, x))
+                s.squeeze_des = Eigen::VectorXd::Constant(1, x);
+              else
+                s.squeeze_des = vectorArg(*squeeze_des, "squeeze_des", -1,
+                                          "a number or a vector of at most k numbers");
+              checkGiven(s.squeeze_des.size(), "squeeze_des",
+                         "a number or a vector of 1 to k numbers");
+            }
             new (self) Controller(system, s);
           },
           "system"_a.none(), nb::kw_only(), "cost"_a.none() = CostKind::Torque, "W_tau"_a = nb::none(),
           "b_tau"_a = nb::none(), "W_lambda"_a = nb::none(), "kp"_a = 100.0, "kd"_a = 20.0,
           "posture_kp"_a = 0.0, "posture_kd"_a = 0.0, "q_posture"_a = nb::none(),
           "rank_tolerance"_a = 1e-9, "route"_a.none() = Route::Structured,
+          "squeeze_des"_a = nb::none(),
           "cost: CostKind.TORQUE (W_tau (nu, nu), b_tau (nu); default identity, zero) or "
           "CostKind.CONTACT_FORCE (W_lambda (2k, 2k), default identity). kp, kd: object PD gains "
           "of eq. (21), numbers or (k, k) matrices. posture_kp, posture_kd, q_posture: joint "
           "posture in the null space of the object task (nv > 2k). route: Route.STRUCTURED (the "
           "k-dimensional route where S is square and invertible, else the paper's) or "
           "Route.PAPER (eqs. (10)-(12), (15) as printed, the reference); both give the same tau "
-          "and forces.")
+          "and forces. squeeze_des: internal-force setpoint, a number (the squeeze, N) or the "
+          "leading internal-force coordinates (internal_force_names(task_space)); the cost is "
+          "minimised over the others in closed form.")
       .def_prop_ro("active_route", &Controller::activeRoute,
                    "the route the steps take (Route.PAPER for an underactuated S)")
       .def_prop_ro("system", &Controller::system, nb::rv_policy::copy)
@@ -808,7 +838,57 @@ NB_MODULE(_core, m) {
                                                  c.aDes(), c.tau(), scratch, lambda);
                      return lambda;
                    },
-                   "(2k) eq. (14) at the last step: lambda from the arms' dynamics alone");
+                   "(2k) eq. (14) at the last step: lambda from the arms' dynamics alone")
+      .def_prop_ro("internal_forces", [](const Controller& c) { return Vec(c.internalForces()); },
+                   "(k) internal forces z of the last step: squeeze [N], then moments [N m] "
+                   "(internal_force_names)")
+      .def_prop_ro("internal_force_frame",
+                   [](const Controller& c) {
+                     const InternalForceFrame& f = c.internalForceFrame();
+                     nb::dict d;
+                     d["e"] = Vec(f.e);
+                     d["e1"] = Vec(f.e1);
+                     d["e2"] = Vec(f.e2);
+                     d["length"] = f.length;
+                     return d;
+                   },
+                   "axes of the internal forces in the object frame: e from grasp point a to b, "
+                   "e1, e2 across it; length = distance of the grasp points [m]")
+      .def(
+          "force_family",
+          [](const Controller& c) {
+            const ForceFamily& f = c.forceFamily();
+            nb::dict d;
+            d["Z"] = Mat(f.Z);
+            d["V"] = Mat(f.V);
+            d["T"] = Mat(f.T);
+            d["lambda_0"] = Vec(f.lambda_0);
+            d["tau_0"] = Vec(f.tau_0);
+            d["H"] = Mat(f.H);
+            d["z_opt"] = Vec(f.z_opt);
+            d["z"] = Vec(f.z);
+            return d;
+          },
+          "The affine family of the last step over the internal forces z: lambda = lambda_0 + "
+          "V z, tau = tau_0 + T z (same a_des), z = Z lambda; H the cost's Hessian in z, z_opt "
+          "its optimum without setpoint or limits, z the step's internal forces.");
+
+  // --- internal forces -----------------------------------------------------------------------------
+  m.def(
+      "internal_force_names",
+      [](nb::handle space_in) {
+        const TaskSpace space = enumArg<TaskSpace>(space_in, "task_space",
+                                                   "a TaskSpace (PLANAR or SPATIAL)");
+        nb::list names;
+        for (int i = 0; i < taskDimension(space); ++i)
+          names.append(nb::make_tuple(internalForceName(space, i), internalForceUnit(space, i)));
+        return names;
+      },
+      "task_space"_a.none(),
+      "The internal-force coordinates z of a grasp pair, in order, as (name, unit): planar "
+      "(squeeze, moment_a, moment_b), spatial (squeeze, twist, bend_a1, bend_a2, bend_b1, "
+      "bend_b2). squeeze = (f_a - f_b).e / 2 with f_i the force hand i applies on the object and "
+      "e the unit vector from grasp point a to b (> 0: compression).");
 
   // --- model-free --------------------------------------------------------------------------------
   nb::class_<ModelFreeController>(
