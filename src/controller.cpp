@@ -69,6 +69,7 @@ ControllerSettings completeSettings(const SystemModel& s, ControllerSettings c) 
   if (c.squeeze_des.size() > 0)
     detail::checkVector(c.squeeze_des, c.squeeze_des.size(), "squeeze_des",
                         "internal-force coordinates");
+  validateLimitSettings(c.limits, nu, s.taskSpace());
   if (s.nv() < 2 * k)
     throw InvalidArgument("robot: eq. (21) needs nv >= 2k = " + std::to_string(2 * k) +
                           " degrees of freedom, got nv = " + std::to_string(s.nv()));
@@ -113,13 +114,19 @@ Controller::Controller(const SystemModel& system, const ControllerSettings& sett
     if_frame_ = bimanual::internalForceFrame(system_->taskSpace(), system_->object());
     if_frame_ok_ = true;
   } catch (const InvalidArgument&) {
-    if (settings_.squeeze_des.size() > 0) throw;
+    if (settings_.squeeze_des.size() > 0 || settings_.limits.any()) throw;
   }
   uses_family_ = settings_.squeeze_des.size() > 0;
-  if (uses_family_ && !family_capable_)
-    throw InvalidArgument("squeeze_des: the internal-force family needs a square invertible "
-                          "actuation S, got S of size " + std::to_string(S.rows()) + " x " +
+  const bool limits = settings_.limits.any();
+  if ((uses_family_ || limits) && !family_capable_)
+    throw InvalidArgument(std::string(uses_family_ ? "squeeze_des" : "limits") +
+                          ": the internal-force family needs a square invertible actuation S, "
+                          "got S of size " + std::to_string(S.rows()) + " x " +
                           std::to_string(S.cols()));
+  if (limits) {
+    if (!if_frame_ok_) bimanual::internalForceFrame(system_->taskSpace(), system_->object());
+    makeLimits();
+  }
 }
 
 bool Controller::checkState(const Eigen::Ref<const Eigen::VectorXd>& q,
@@ -263,6 +270,7 @@ bool Controller::torque(StepReport& r) {
   family_ready_ = false;
   if (!(structured() ? structuredTorque(r) : paperTorque(r))) return false;
   if (uses_family_ && !internalForceStage(r)) return false;
+  if (lim_ && !limitStage(r)) return false;
   computeForceDecomposition(ws_.grasp.G_o, ws_.contact.lambda, ws_.split);
   const bool tau_ok = ws_.inverse_dynamics.tau.allFinite();
   if (!tau_ok || !ws_.contact.lambda.allFinite()) {

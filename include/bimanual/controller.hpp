@@ -32,6 +32,7 @@
 #include "bimanual/contact_force.hpp"
 #include "bimanual/costs.hpp"
 #include "bimanual/force_decomposition.hpp"
+#include "bimanual/force_limits.hpp"
 #include "bimanual/grasp_jacobian.hpp"
 #include "bimanual/grasp_map.hpp"
 #include "bimanual/internal_forces.hpp"
@@ -67,6 +68,9 @@ struct ControllerSettings {
   /// minimised over the others in closed form. Empty (default): none. At most k entries
   /// [N, then N m]; needs S square and invertible.
   Eigen::VectorXd squeeze_des;
+  /// Torque limits and contact models (force_limits.hpp); none by default. Need S square and
+  /// invertible.
+  LimitSettings limits;
 };
 
 /// Every buffer of one control step, named after the paper's symbols.
@@ -92,6 +96,7 @@ class Controller {
   /// Copies `system`. Throws InvalidArgument for weights that are not symmetric positive
   /// definite or of the wrong size.
   explicit Controller(const SystemModel& system, const ControllerSettings& settings = {});
+  ~Controller();
 
   const SystemModel& system() const { return *system_; }
   const ControllerSettings& settings() const { return settings_; }
@@ -172,6 +177,10 @@ class Controller {
   /// not square and invertible (no such family).
   const ForceFamily& forceFamily() const;
 
+  /// What the limits did in the last step (force_limits.hpp): status (Ok = analytic,
+  /// Constrained, Relaxed, Infeasible), the binding limits, QP solves. Empty without limits.
+  const LimitReport& limitReport() const;
+
   /// Checks an object reference (sizes, finite values, |x| <= kInputBound, rotation matrix).
   void checkReference(const ObjectReference& reference) const;
   /// The same without exceptions: false and the detail in `report`. Allocates nothing.
@@ -209,6 +218,19 @@ class Controller {
   /// The internal-force stage of a step: the family, the setpoint, then tau and lambda of the
   /// chosen z. Allocates nothing.
   bool internalForceStage(StepReport& report);
+  /// The limits stage of a step (force_limits.hpp): check, then the QP over z, then the
+  /// relaxation of a_des. Sets report.status to Constrained / Relaxed, or fails (Infeasible).
+  bool limitStage(StepReport& report);
+  struct LimitWorkspace;
+  struct LimitWorkspaceDelete {
+    void operator()(LimitWorkspace* p) const;  // where LimitWorkspace is complete
+  };
+  void makeLimits();
+  bool limitsQp(StepReport& report, bool with_setpoint);
+  bool limitsRelax(StepReport& report);
+  /// Largest relative violation of the limits at (tau, lambda); with `record`, the binding rows
+  /// into the limit report.
+  double limitViolation(const Eigen::VectorXd& tau, const Eigen::VectorXd& lambda, bool record);
   void computeTermsFromRobotTerms();
 
   std::shared_ptr<const SystemModel> system_;
@@ -237,6 +259,7 @@ class Controller {
   mutable ForceFamily family_;
   mutable bool family_ready_ = false;  ///< family_ holds the last step's family
   bool step_ok_ = false;               ///< the last step succeeded
+  std::unique_ptr<LimitWorkspace, LimitWorkspaceDelete> lim_;  ///< buffers and solvers of the limits (when set)
 };
 
 }  // namespace bimanual

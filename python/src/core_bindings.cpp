@@ -666,6 +666,57 @@ NB_MODULE(_core, m) {
             r.acceleration = a;
           });
 
+  // --- limits ------------------------------------------------------------------------------------
+  nb::class_<SurfaceContact>(m, "SurfaceContact",
+                             "A flat rectangular pad with friction holding the object (linear "
+                             "friction pyramids, the contact wrench cone of Caron et al. 2015) and "
+                             "bounds on its normal force; SI units.")
+      .def(
+          "__init__",
+          [](SurfaceContact* self, ArrayLike mu, ArrayLike half_x, ArrayLike half_y,
+             ArrayLike f_min, ArrayLike f_max) {
+            SurfaceContact c;
+            c.mu = numberArg(mu, "mu");
+            c.half_x = numberArg(half_x, "half_x");
+            c.half_y = numberArg(half_y, "half_y");
+            c.f_min = numberArg(f_min, "f_min");
+            c.f_max = numberArg(f_max, "f_max");
+            c.validate("contact");
+            new (self) SurfaceContact(c);
+          },
+          nb::kw_only(), "mu"_a = 0.6, "half_x"_a = 0.02, "half_y"_a = 0.02, "f_min"_a = 0.0,
+          "f_max"_a = HUGE_VAL,
+          "mu: friction coefficient; half_x, half_y: half sizes of the pad [m] along its x "
+          "(e1) and y (e2) axes; f_min, f_max: bounds on the normal force [N] (f_max = inf: "
+          "none).")
+      .def_ro("mu", &SurfaceContact::mu)
+      .def_ro("half_x", &SurfaceContact::half_x)
+      .def_ro("half_y", &SurfaceContact::half_y)
+      .def_ro("f_min", &SurfaceContact::f_min)
+      .def_ro("f_max", &SurfaceContact::f_max)
+      .def("__repr__", [](const SurfaceContact& c) {
+        return "SurfaceContact(mu=" + detail::fmt(c.mu) + ", half_x=" + detail::fmt(c.half_x) +
+               ", half_y=" + detail::fmt(c.half_y) + ", f_min=" + detail::fmt(c.f_min) +
+               ", f_max=" + detail::fmt(c.f_max) + ")";
+      });
+  m.def(
+      "surface_contact_inequalities",
+      [](nb::handle space_in, const SurfaceContact& c) {
+        const TaskSpace space = enumArg<TaskSpace>(space_in, "task_space",
+                                                   "a TaskSpace (PLANAR or SPATIAL)");
+        const int rows = surfaceContactRowCount(space, c);
+        Eigen::MatrixXd A(rows, taskDimension(space));
+        Vec b(rows);
+        surfaceContactInequalities(space, c, A, b);
+        nb::list names;
+        for (int i = 0; i < rows; ++i) names.append(surfaceContactRowName(space, i));
+        return nb::make_tuple(A, b, names);
+      },
+      "task_space"_a.none(), "contact"_a,
+      "(A, b, row_names): A w <= b on the wrench w the pad applies on the object in the pad "
+      "frame (spatial (fx, fy, fz, mx, my, mz), planar (ft, fn, m); z / n the normal into the "
+      "object).");
+
   // --- controller --------------------------------------------------------------------------------
   nb::class_<Controller>(m, "Controller",
                          "Analytic inverse dynamics of [Shahbazi] sections II-III for one system: "
@@ -676,7 +727,9 @@ NB_MODULE(_core, m) {
              std::optional<ArrayLike> W_tau, std::optional<ArrayLike> b_tau,
              std::optional<ArrayLike> W_lambda, ArrayLike kp, ArrayLike kd, ArrayLike posture_kp,
              ArrayLike posture_kd, std::optional<ArrayLike> q_posture, ArrayLike rank_tolerance,
-             nb::handle route, std::optional<ArrayLike> squeeze_des) {
+             nb::handle route, std::optional<ArrayLike> squeeze_des,
+             std::optional<ArrayLike> torque_limits, nb::handle contact_a, nb::handle contact_b,
+             bool relax) {
             const SystemModel& system = systemArg(system_in, "system");
             const std::string nu = std::to_string(system.nu()), k2 = std::to_string(2 * system.k());
             ControllerSettings s;
@@ -714,13 +767,62 @@ NB_MODULE(_core, m) {
               checkGiven(s.squeeze_des.size(), "squeeze_des",
                          "a number or a vector of 1 to k numbers");
             }
+            if (torque_limits) {
+              const int n = system.nu();
+              double x = 0;
+              if (scalarArg(*torque_limits, x)) {
+                s.limits.tau_max = Vec::Constant(n, x);
+                s.limits.tau_min = -s.limits.tau_max;
+              } else {
+                const nb::object a = nb::module_::import_("numpy").attr("asarray")(
+                    torque_limits->object);
+                if (nb::cast<int>(a.attr("ndim")) == 2) {
+                  const Eigen::MatrixXd L = matrixArg(*torque_limits, "torque_limits", 2, n);
+                  if (L.rows() != 2 || L.cols() != n)
+                    throw InvalidArgument("torque_limits: expected a number, a vector of shape (" +
+                                          std::to_string(n) + ",) or an array of shape (2, " +
+                                          std::to_string(n) + ") (lower; upper), got shape (" +
+                                          std::to_string(L.rows()) + ", " +
+                                          std::to_string(L.cols()) + ")");
+                  s.limits.tau_min = L.row(0).transpose();
+                  s.limits.tau_max = L.row(1).transpose();
+                } else {
+                  s.limits.tau_max = vectorArg(*torque_limits, "torque_limits", n);
+                  s.limits.tau_min = -s.limits.tau_max;
+                }
+              }
+              for (const Vec* x : {&s.limits.tau_min, &s.limits.tau_max}) {
+                if (x->size() != n)
+                  throw InvalidArgument("torque_limits: expected a number, a vector of shape (" +
+                                        std::to_string(n) + ",) or an array of shape (2, " +
+                                        std::to_string(n) + ") (lower; upper), got " +
+                                        std::to_string(x->size()) + " bounds");
+                for (Eigen::Index i = 0; i < n; ++i)
+                  if (std::isnan((*x)[i]))
+                    throw InvalidArgument("torque_limits: expected numbers (inf: no bound), got "
+                                          "NaN at index " + std::to_string(i));
+              }
+              if ((s.limits.tau_max.array() < s.limits.tau_min.array()).any())
+                throw InvalidArgument("torque_limits: expected bounds >= 0 (|tau_i| <= bound_i) "
+                                      "or lower <= upper, got a negative entry");
+            }
+            for (const auto& [h, contact, name] :
+                 {std::tuple{contact_a, &s.limits.contact_a, "contact_a"},
+                  std::tuple{contact_b, &s.limits.contact_b, "contact_b"}}) {
+              if (h.is_none()) continue;  // rigid
+              contact->model = ContactModel::Surface;
+              contact->surface =
+                  objectArg<SurfaceContact>(h, name, "a bimanual.SurfaceContact or None (rigid)");
+            }
+            s.limits.relax = relax;
             new (self) Controller(system, s);
           },
           "system"_a.none(), nb::kw_only(), "cost"_a.none() = CostKind::Torque, "W_tau"_a = nb::none(),
           "b_tau"_a = nb::none(), "W_lambda"_a = nb::none(), "kp"_a = 100.0, "kd"_a = 20.0,
           "posture_kp"_a = 0.0, "posture_kd"_a = 0.0, "q_posture"_a = nb::none(),
           "rank_tolerance"_a = 1e-9, "route"_a.none() = Route::Structured,
-          "squeeze_des"_a = nb::none(),
+          "squeeze_des"_a = nb::none(), "torque_limits"_a = nb::none(),
+          "contact_a"_a.none() = nb::none(), "contact_b"_a.none() = nb::none(), "relax"_a = true,
           "cost: CostKind.TORQUE (W_tau (nu, nu), b_tau (nu); default identity, zero) or "
           "CostKind.CONTACT_FORCE (W_lambda (2k, 2k), default identity). kp, kd: object PD gains "
           "of eq. (21), numbers or (k, k) matrices. posture_kp, posture_kd, q_posture: joint "
@@ -729,7 +831,12 @@ NB_MODULE(_core, m) {
           "Route.PAPER (eqs. (10)-(12), (15) as printed, the reference); both give the same tau "
           "and forces. squeeze_des: internal-force setpoint, a number (the squeeze, N) or the "
           "leading internal-force coordinates (internal_force_names(task_space)); the cost is "
-          "minimised over the others in closed form.")
+          "minimised over the others in closed form. torque_limits: |tau_i| <= bound (a number "
+          "or (nu,)), or (2, nu) rows lower, upper; contact_a, contact_b: None (rigid) or a "
+          "SurfaceContact (friction cone, centre of pressure, normal force bounds); relax: "
+          "change a_des (posture, then the object's acceleration) when no internal force meets "
+          "the limits. A step then reports Status.CONSTRAINED, RELAXED or INFEASIBLE and "
+          "limit_report says which limits bind.")
       .def_prop_ro("active_route", &Controller::activeRoute,
                    "the route the steps take (Route.PAPER for an underactuated S)")
       .def_prop_ro("system", &Controller::system, nb::rv_policy::copy)
@@ -839,6 +946,31 @@ NB_MODULE(_core, m) {
                      return lambda;
                    },
                    "(2k) eq. (14) at the last step: lambda from the arms' dynamics alone")
+      .def_prop_ro(
+          "limit_report",
+          [](const Controller& c) {
+            const LimitReport& r = c.limitReport();
+            nb::dict d;
+            d["status"] = limitStatusName(r.status);
+            nb::list binding;
+            for (const BindingLimit& b : r.binding)
+              binding.append(nb::make_tuple(b.limit, b.row, b.index, b.slack));
+            d["binding"] = binding;
+            d["qp_solves"] = r.qp_solves;
+            d["qp_iterations"] = r.qp_iterations;
+            d["max_violation"] = r.max_violation;
+            d["worst"] = r.worst;
+            d["worst_index"] = r.worst_index;
+            d["torque_ratio_max"] = r.max_ratio;
+            d["relax_posture"] = r.relax_posture;
+            d["relax_object"] = r.relax_object;
+            d["setpoint_dropped"] = r.setpoint_dropped;
+            return d;
+          },
+          "What the limits did in the last step: status ('analytic', 'constrained', 'relaxed', "
+          "'infeasible'), binding [(limit, row, index, slack)], qp_solves, qp_iterations, "
+          "max_violation and worst (of the analytic optimum), torque_ratio_max (max |tau_i| / "
+          "bound_i), relax_posture / relax_object (|change of a_des|), setpoint_dropped.")
       .def_prop_ro("internal_forces", [](const Controller& c) { return Vec(c.internalForces()); },
                    "(k) internal forces z of the last step: squeeze [N], then moments [N m] "
                    "(internal_force_names)")

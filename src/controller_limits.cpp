@@ -1,0 +1,370 @@
+// The limits stage of a controller step (force_limits.hpp): the analytic optimum checked against
+// the torque limits and the contact models, the QP over the internal forces z when a limit
+// breaks, and the relaxation of a_des when no z meets them.
+#include "bimanual/controller.hpp"
+#include "bimanual/errors.hpp"
+#include "bimanual/small_qp.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace bimanual {
+
+namespace {
+constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr double kObjectWeight = 1e3;  // w_o: the object's acceleration before the posture
+constexpr double kCostWeight = 1e-6;   // eps: the cost beside the change of a_des
+constexpr double kBindingSlack = 1e-6; // relative slack below which a row counts as binding
+}  // namespace
+
+struct Controller::LimitWorkspace {
+  LimitWorkspace(const SystemModel& s, const ControllerSettings& c)
+      : k(s.k()),
+        nu(s.nu()),
+        nv(s.nv()),
+        n_tau(c.limits.hasTorqueLimits() ? s.nu() : 0),
+        n_a(c.limits.contact_a.model == ContactModel::Surface
+                ? surfaceContactRowCount(s.taskSpace(), c.limits.contact_a.surface)
+                : 0),
+        n_b(c.limits.contact_b.model == ContactModel::Surface
+                ? surfaceContactRowCount(s.taskSpace(), c.limits.contact_b.surface)
+                : 0),
+        n_sp(static_cast<int>(c.squeeze_des.size())),
+        tau_min(Eigen::VectorXd::Constant(s.nu(), -kInf)),
+        tau_max(Eigen::VectorXd::Constant(s.nu(), kInf)),
+        A_a(n_a, k), A_b(n_b, k), b_a(n_a), b_b(n_b),
+        P_a(Eigen::MatrixXd::Zero(k, k)), P_b(Eigen::MatrixXd::Zero(k, k)),
+        AP_a(n_a, k), AP_b(n_b, k),
+        C(rows(true), k), l(rows(true)), u(rows(true)), g(k),
+        qp_sp(k, rows(true)), qp(k, rows(false)),
+        N(nv, nv - k), Y(k, nv - k), Ty(nu, nv - k), Ly(2 * k, nv - k), U(2 * k, k),
+        Zb_Gobinv(k, k), Mn(nv, nv - k), KT(nv, 2 * k), KT_h(2 * k), col(nv),
+        Cr(rows(false) + k, nv), Hr(Eigen::MatrixXd::Zero(nv, nv)), gr(nv), lr(rows(false) + k),
+        ur(rows(false) + k), qp_relax(nv, rows(false) + k),
+        tau(nu), lambda(2 * k), x(nv) {
+    if (c.limits.tau_min.size() > 0) tau_min = c.limits.tau_min;
+    if (c.limits.tau_max.size() > 0) tau_max = c.limits.tau_max;
+    if (n_a > 0) surfaceContactInequalities(s.taskSpace(), c.limits.contact_a.surface, A_a, b_a);
+    if (n_b > 0) surfaceContactInequalities(s.taskSpace(), c.limits.contact_b.surface, A_b, b_b);
+    report.binding.reserve(static_cast<std::size_t>(rows(true)) + 1);
+  }
+  int rows(bool with_setpoint) const { return n_tau + n_a + n_b + (with_setpoint ? n_sp : 0); }
+
+  const int k, nu, nv, n_tau, n_a, n_b, n_sp;
+  Eigen::VectorXd tau_min, tau_max;
+  Eigen::MatrixXd A_a, A_b;  ///< pad rows, in the pad frame (constant)
+  Eigen::VectorXd b_a, b_b;
+  Eigen::MatrixXd P_a, P_b;    ///< (k, k) world wrench on the object -> pad frame, this step
+  Eigen::MatrixXd AP_a, AP_b;  ///< A_i P_i
+  // the QP over z
+  Eigen::MatrixXd C;
+  Eigen::VectorXd l, u, g;
+  SmallQp qp_sp, qp;  ///< with and without the setpoint rows (each keeps its warm start)
+  // the relaxation over x = (z, y), delta a = N y
+  Eigen::MatrixXd N, Y, Ty, Ly, U, Zb_Gobinv, Mn, KT;
+  Eigen::VectorXd KT_h, col;
+  Eigen::MatrixXd Cr, Hr;
+  Eigen::VectorXd gr, lr, ur;
+  SmallQp qp_relax;
+  Eigen::VectorXd tau, lambda, x;
+  LimitReport report;
+};
+
+Controller::~Controller() = default;
+
+void Controller::LimitWorkspaceDelete::operator()(LimitWorkspace* p) const { delete p; }
+
+void Controller::makeLimits() { lim_.reset(new LimitWorkspace(*system_, settings_)); }
+
+const LimitReport& Controller::limitReport() const {
+  static const LimitReport kNone;
+  return lim_ ? lim_->report : kNone;
+}
+
+namespace {
+
+/// (k, k) map of the world wrench on the object at grasp point i to the pad frame of grasp i:
+/// pad a has the axes (e1, e2, e), pad b (e1, -e2, -e) (world: R_o times the object's axes).
+void padFrame(TaskSpace space, const InternalForceFrame& f, const Eigen::Matrix3d& R_o, bool b,
+              Eigen::Ref<Eigen::MatrixXd> P) {
+  const double sign = b ? -1.0 : 1.0;
+  const Eigen::Vector3d e = sign * (R_o * f.e), e1 = R_o * f.e1, e2 = sign * (R_o * f.e2);
+  P.setZero();
+  if (space == TaskSpace::Planar) {  // (f_t, f_n, m): tangent e1, normal +-e
+    P(0, 0) = e1.x(), P(0, 1) = e1.y();
+    P(1, 0) = e.x(), P(1, 1) = e.y();
+    P(2, 2) = 1.0;
+    return;
+  }
+  Eigen::Matrix3d R;
+  R.col(0) = e1, R.col(1) = e2, R.col(2) = e;
+  P.topLeftCorner<3, 3>() = R.transpose();
+  P.bottomRightCorner<3, 3>() = R.transpose();
+}
+
+double relative(double value, double bound) { return value / std::max(1.0, std::abs(bound)); }
+
+}  // namespace
+
+double Controller::limitViolation(const Eigen::VectorXd& tau, const Eigen::VectorXd& lambda,
+                                  bool record) {
+  LimitWorkspace& L = *lim_;
+  LimitReport& rep = L.report;
+  const int k = L.k;
+  double worst = -kInf;
+  auto row = [&](double value, double bound, const char* limit, const char* name, int index) {
+    const double v = relative(value - bound, bound);
+    if (v > worst) {
+      worst = v;
+      if (!record) rep.worst = limit, rep.worst_index = index;
+    }
+    if (record && v >= -kBindingSlack && rep.binding.size() < rep.binding.capacity())
+      rep.binding.push_back(BindingLimit{limit, name, index, bound - value});
+  };
+  if (L.n_tau > 0) {
+    for (int i = 0; i < L.nu; ++i) {
+      if (std::isfinite(L.tau_max[i])) row(tau[i], L.tau_max[i], "tau_max", "", i);
+      if (std::isfinite(L.tau_min[i])) row(-tau[i], -L.tau_min[i], "tau_min", "", i);
+    }
+  }
+  const TaskSpace space = system_->taskSpace();
+  for (int hand = 0; hand < 2; ++hand) {
+    const int n = hand == 0 ? L.n_a : L.n_b;
+    if (n == 0) continue;
+    const Eigen::MatrixXd& AP = hand == 0 ? L.AP_a : L.AP_b;
+    const Eigen::VectorXd& b = hand == 0 ? L.b_a : L.b_b;
+    for (int r = 0; r < n; ++r) {  // the pad's wrench on the object is -lambda_i
+      const double value = -AP.row(r).dot(lambda.segment(hand * k, k));
+      row(value, b[r], hand == 0 ? "grasp_a" : "grasp_b", surfaceContactRowName(space, r), r);
+    }
+  }
+  return std::max(worst, 0.0);
+}
+
+bool Controller::limitStage(StepReport& r) {
+  LimitWorkspace& L = *lim_;
+  LimitReport& rep = L.report;
+  rep.status = Status::Ok;
+  rep.binding.clear();
+  rep.qp_solves = rep.qp_iterations = 0;
+  rep.max_violation = 0;
+  rep.worst = "";
+  rep.worst_index = -1;
+  rep.relax_posture = rep.relax_object = 0;
+  rep.setpoint_dropped = false;
+  const TaskSpace space = system_->taskSpace();
+  if (L.n_a > 0) {
+    padFrame(space, if_frame_, ws_.grasp.R_o, false, L.P_a);
+    L.AP_a.noalias() = L.A_a * L.P_a;
+  }
+  if (L.n_b > 0) {
+    padFrame(space, if_frame_, ws_.grasp.R_o, true, L.P_b);
+    L.AP_b.noalias() = L.A_b * L.P_b;
+  }
+  const double tol = settings_.limits.feasibility_tolerance;
+  rep.max_violation = limitViolation(ws_.inverse_dynamics.tau, ws_.contact.lambda, false);
+  if (rep.max_violation > tol) {
+    if (!family_ready_ && !formFamily(r)) return false;
+    bool solved = limitsQp(r, L.n_sp > 0);
+    if (!solved && L.n_sp > 0) {
+      rep.setpoint_dropped = true;
+      solved = limitsQp(r, false);
+    }
+    if (solved) {
+      rep.status = Status::Constrained;
+    } else if (settings_.limits.relax && limitsRelax(r)) {
+      rep.status = Status::Relaxed;
+    } else {
+      // the report names the limit most violated at the last attempt
+      rep.status = Status::Infeasible;
+      r.status = Status::Infeasible;
+      r.check = Check::Limits;
+      r.what = rep.worst;
+      r.index = rep.worst_index;
+      r.value = limitViolation(L.tau, L.lambda, false);
+      r.what = rep.worst;
+      r.index = rep.worst_index;
+      r.bound = tol;
+      return false;
+    }
+  }
+  // the binding rows at the solution, and the setpoint if it was dropped
+  limitViolation(ws_.inverse_dynamics.tau, ws_.contact.lambda, true);
+  if (rep.setpoint_dropped && rep.binding.size() < rep.binding.capacity())
+    rep.binding.push_back(BindingLimit{"squeeze_des", "", 0, 0.0});
+  rep.max_ratio = 0;
+  for (int i = 0; i < L.n_tau; ++i) {
+    const double t = ws_.inverse_dynamics.tau[i];
+    const double bound = t >= 0 ? L.tau_max[i] : -L.tau_min[i];
+    if (std::isfinite(bound) && bound > 0) rep.max_ratio = std::max(rep.max_ratio, std::abs(t) / bound);
+  }
+  r.status = rep.status;
+  return true;
+}
+
+bool Controller::limitsQp(StepReport& r, bool with_setpoint) {
+  LimitWorkspace& L = *lim_;
+  const ForceFamily& f = family_;
+  const int k = L.k, rows = L.rows(with_setpoint);
+  auto C = L.C.topRows(rows);
+  auto l = L.l.head(rows), u = L.u.head(rows);
+  int at = 0;
+  if (L.n_tau > 0) {
+    C.middleRows(at, L.nu) = f.T;
+    l.segment(at, L.nu) = L.tau_min - f.tau_0;
+    u.segment(at, L.nu) = L.tau_max - f.tau_0;
+    at += L.nu;
+  }
+  for (int hand = 0; hand < 2; ++hand) {
+    const int n = hand == 0 ? L.n_a : L.n_b;
+    if (n == 0) continue;
+    const Eigen::MatrixXd& AP = hand == 0 ? L.AP_a : L.AP_b;
+    const Eigen::VectorXd& b = hand == 0 ? L.b_a : L.b_b;
+    // A P (-(lambda_0,i + V_i z)) <= b
+    C.middleRows(at, n).noalias() = -AP * f.V.middleRows(hand * k, k);
+    u.segment(at, n) = b;
+    u.segment(at, n).noalias() += AP * f.lambda_0.segment(hand * k, k);
+    l.segment(at, n).setConstant(-kInf);
+    at += n;
+  }
+  if (with_setpoint) {
+    C.middleRows(at, L.n_sp).setZero();
+    C.middleRows(at, L.n_sp).leftCols(L.n_sp).setIdentity();
+    l.segment(at, L.n_sp) = settings_.squeeze_des;
+    u.segment(at, L.n_sp) = settings_.squeeze_des;
+  }
+  L.g.noalias() = -f.H * f.z_opt;
+  SmallQp& qp = with_setpoint ? L.qp_sp : L.qp;
+  const SmallQp::Result result = qp.solve(f.H, L.g, C, l, u);
+  L.report.qp_solves += 1;
+  L.report.qp_iterations += qp.iterations();
+  // the candidate, checked against every row before it replaces the analytic solution
+  L.tau = f.tau_0;
+  L.tau.noalias() += f.T * qp.x();
+  L.lambda = f.lambda_0;
+  L.lambda.noalias() += f.V * qp.x();
+  if (result != SmallQp::Result::Solved) return false;
+  if (limitViolation(L.tau, L.lambda, false) > settings_.limits.feasibility_tolerance) return false;
+  family_.z = qp.x();
+  ws_.inverse_dynamics.tau = L.tau;
+  ws_.contact.lambda = L.lambda;
+  ws_.contact.lambda_a = L.lambda.head(k);
+  ws_.contact.lambda_b = L.lambda.tail(k);
+  (void)r;
+  return true;
+}
+
+bool Controller::limitsRelax(StepReport& r) {
+  LimitWorkspace& L = *lim_;
+  const ForceFamily& f = family_;
+  const SystemModel& s = *system_;
+  const int k = L.k, nv = L.nv, ny = nv - k, np = nv - 2 * k;
+  const GraspJacobian& gj = ws_.grasp_jacobian;
+  // N = [N_o, N_p]: columns k.. of Q of the QR of K^T = [J_g^T, J_ob^T]
+  const Eigen::MatrixXd* KT = &ws_.structured.KT;
+  const Eigen::VectorXd* KT_h = &ws_.structured.KT_hcoeffs;
+  if (!structured()) {
+    L.KT.leftCols(k) = gj.J_g.transpose();
+    L.KT.rightCols(k) = gj.J_ob.transpose();
+    householderQrInPlace(L.KT, L.KT_h);
+    KT = &L.KT;
+    KT_h = &L.KT_h;
+  }
+  for (int j = 0; j < ny; ++j) {
+    L.col.setZero();
+    L.col[k + j] = 1.0;
+    applyQ(*KT, *KT_h, 2 * k, L.col);
+    L.N.col(j) = L.col;
+  }
+  // delta w_o = M_o J_ob N y; U = U_p - V (Z U_p), U_p = [0; G_ob^-T]: lambda_0 = -U w_o
+  L.Ly.topRows(k).noalias() = gj.J_ob * L.N;  // scratch
+  L.Y.noalias() = ws_.dynamics.M_o * L.Ly.topRows(k);
+  L.Zb_Gobinv.noalias() = f.Z.rightCols(k) * ws_.grasp.G_ob_inv.transpose();
+  L.U.topRows(k).noalias() = -f.V.topRows(k) * L.Zb_Gobinv;
+  L.U.bottomRows(k) = ws_.grasp.G_ob_inv.transpose();
+  L.U.bottomRows(k).noalias() -= f.V.bottomRows(k) * L.Zb_Gobinv;
+  L.Ly.noalias() = -L.U * L.Y;
+  // S^T delta tau = M N y + J_ob^T Y y + J_g^T U_a Y y
+  L.Mn.noalias() = ws_.robot.M * L.N;
+  L.Mn.noalias() += gj.J_ob.transpose() * L.Y;
+  L.Mn.noalias() -= gj.J_g.transpose() * L.Ly.topRows(k);  // Ly_a = -U_a Y
+  if (S_inv_T_.size() == 0)
+    L.Ty = L.Mn;
+  else
+    L.Ty.noalias() = S_inv_T_ * L.Mn;
+  // rows over x = (z, y): the limits, then y_o (k rows: fixed to 0 in the posture stage)
+  const int rows = L.rows(false);
+  int at = 0;
+  L.Cr.setZero();
+  if (L.n_tau > 0) {
+    L.Cr.block(at, 0, L.nu, k) = f.T;
+    L.Cr.block(at, k, L.nu, ny) = L.Ty;
+    L.lr.segment(at, L.nu) = L.tau_min - f.tau_0;
+    L.ur.segment(at, L.nu) = L.tau_max - f.tau_0;
+    at += L.nu;
+  }
+  for (int hand = 0; hand < 2; ++hand) {
+    const int n = hand == 0 ? L.n_a : L.n_b;
+    if (n == 0) continue;
+    const Eigen::MatrixXd& AP = hand == 0 ? L.AP_a : L.AP_b;
+    const Eigen::VectorXd& b = hand == 0 ? L.b_a : L.b_b;
+    L.Cr.block(at, 0, n, k).noalias() = -AP * f.V.middleRows(hand * k, k);
+    L.Cr.block(at, k, n, ny).noalias() = -AP * L.Ly.middleRows(hand * k, k);
+    L.ur.segment(at, n) = b;
+    L.ur.segment(at, n).noalias() += AP * f.lambda_0.segment(hand * k, k);
+    L.lr.segment(at, n).setConstant(-kInf);
+    at += n;
+  }
+  L.Cr.block(rows, k, k, k).setIdentity();
+  // objective: eps * H / max|H| on z (about z*), w_o on y_o, 1 on y_p
+  const double h_scale = std::max(f.H.cwiseAbs().maxCoeff(), 1e-300);
+  L.Hr.setZero();
+  L.Hr.topLeftCorner(k, k) = (kCostWeight / h_scale) * f.H;
+  L.Hr.block(k, k, k, k).diagonal().setConstant(kObjectWeight);
+  if (np > 0) L.Hr.bottomRightCorner(np, np).diagonal().setConstant(1.0);
+  L.gr.setZero();
+  L.gr.head(k).noalias() = -L.Hr.topLeftCorner(k, k) * f.z_opt;
+  const double tol = settings_.limits.feasibility_tolerance;
+  bool solved = false;
+  for (int stage = (np > 0 ? 0 : 1); stage < 2 && !solved; ++stage) {
+    const double bound = stage == 0 ? 0.0 : kInf;  // y_o fixed, then free
+    L.lr.segment(rows, k).setConstant(-bound);
+    L.ur.segment(rows, k).setConstant(bound);
+    const SmallQp::Result result = L.qp_relax.solve(L.Hr, L.gr, L.Cr, L.lr, L.ur);
+    L.report.qp_solves += 1;
+    L.report.qp_iterations += L.qp_relax.iterations();
+    const Eigen::VectorXd& x = L.qp_relax.x();
+    L.tau = f.tau_0;
+    L.tau.noalias() += f.T * x.head(k);
+    L.tau.noalias() += L.Ty * x.tail(ny);
+    L.lambda = f.lambda_0;
+    L.lambda.noalias() += f.V * x.head(k);
+    L.lambda.noalias() += L.Ly * x.tail(ny);
+    solved = result == SmallQp::Result::Solved && limitViolation(L.tau, L.lambda, false) <= tol;
+  }
+  if (!solved) return false;
+  const Eigen::VectorXd& x = L.qp_relax.x();
+  family_.z = x.head(k);
+  L.col.noalias() = L.N * x.tail(ny);
+  a_des_ += L.col;
+  ws_.task.a_des = a_des_;
+  L.col.noalias() = L.N.leftCols(k) * x.segment(k, k);
+  L.report.relax_object = L.col.norm();
+  L.report.relax_posture = 0;
+  if (np > 0) {
+    L.col.noalias() = L.N.rightCols(np) * x.tail(np);
+    L.report.relax_posture = L.col.norm();
+  }
+  ws_.inverse_dynamics.tau = L.tau;
+  ws_.contact.lambda = L.lambda;
+  ws_.contact.lambda_a = L.lambda.head(k);
+  ws_.contact.lambda_b = L.lambda.tail(k);
+  // after the change of a_des the family no longer describes the step
+  family_ready_ = false;
+  (void)s;
+  (void)r;
+  return true;
+}
+
+}  // namespace bimanual
