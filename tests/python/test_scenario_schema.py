@@ -84,7 +84,8 @@ def bad_values(k: schema.SchemaKey) -> list:
         out = [1.5, True, "1"]
         return out + ([k.domain[1] - 1] if k.domain else [])
     if hint is float:
-        out = ["x", True, math.nan, math.inf]
+        # a key that takes inf (no bound) still refuses -inf
+        out = ["x", True, math.nan, -math.inf if k.field.metadata.get("allow_inf") else math.inf]
         if k.domain:
             out.append(k.domain[1] if k.domain[0] == ">" else k.domain[1] - 1)
         return out
@@ -303,7 +304,7 @@ def _toml_value(v) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, float) and not math.isfinite(v):
-        return "nan" if math.isnan(v) else "inf"
+        return "nan" if math.isnan(v) else "inf" if v > 0 else "-inf"
     if isinstance(v, str):
         return '"' + v + '"'
     if isinstance(v, list):

@@ -9,6 +9,7 @@ from bimanual.sim.plant import PeriodRecord, Plant, PlantState, SimulationDiverg
 from bimanual.sim.run import control_periods, make_controller, make_plant, plant_steps, run
 from bimanual.sim.settings import (
     ControllerSettings,
+    GraspSettings,
     ModelFreeSettings,
     MujocoPlantSettings,
     PinocchioPlantSettings,
@@ -16,7 +17,7 @@ from bimanual.sim.settings import (
 )
 from bimanual.sim.setup import Setup
 
-__all__ = ["ControllerSettings", "Log", "ModelFreeSettings", "MujocoPlantSettings", "PeriodRecord",
-           "PinocchioPlantSettings", "Plant", "PlantSettings", "PlantState", "Setup",
+__all__ = ["ControllerSettings", "GraspSettings", "Log", "ModelFreeSettings", "MujocoPlantSettings",
+           "PeriodRecord", "PinocchioPlantSettings", "Plant", "PlantSettings", "PlantState", "Setup",
            "SimulationDiverged", "control_periods", "make_controller", "make_plant", "plant_steps", "run",
            "substeps"]

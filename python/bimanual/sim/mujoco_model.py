@@ -1,4 +1,5 @@
-"""MuJoCo's model of a setup: the robot from its own URDF, the object a free body welded to both hands.
+"""MuJoCo's model of a setup: the robot from its own URDF, the object a free body welded to both
+hands, or held between two pads by friction.
 
 The model is built from the scenario's URDF (robot and controller share only the file):
 
@@ -9,11 +10,24 @@ The model is built from the scenario's URDF (robot and controller share only the
   the fixed-joint frames (the hands) as bodies of their own; a built-in system without a URDF is
   copied body by body from its Pinocchio model;
 - joint damping, armature, friction loss and limits are removed (the controller's model has none;
-  the system's viscous damping is set back explicitly), contacts are disabled;
+  the system's viscous damping is set back explicitly); no geom of the robot collides with
+  anything (contype = conaffinity = 0): no self-collisions;
 - the object is a free body at its CoM with the object's mass and inertia; a site on each hand at
-  the grasp frame and a site on the object at each grasp placement; two ``weld`` equalities (site
-  to site, torquescale 1) with the settings' ``solref`` / ``solimp``;
+  the grasp frame and a site on the object at each grasp placement;
 - one ``motor`` actuator (gear 1, unlimited) per free joint: the controller's torque.
+
+How the hands hold the object ([grasp] contact):
+
+- ``rigid``: contacts are disabled; two ``weld`` equalities (site to site, torquescale 1) with
+  ``weld_solref`` / ``weld_solimp``;
+- ``surface``: a massless pad body fixed to each hand at the grasp frame (``bimanual.sim.pads``),
+  its box geom between the hand and the object's face, overlapping the face by
+  ``pad_penetration``; the object a box geom of its size. Exactly two contact pairs exist, pad a -
+  object and pad b - object (explicit ``<pair>`` elements with mu, condim, solref, solimp; every
+  geom has contype = conaffinity = 0, so MuJoCo generates no other contact). The scene has no floor
+  or table: a dropped object falls. Temporary welds (``temporary_weld``: both hands to the object,
+  site to site, or the object to the world) hold the object until the plant releases them at
+  ``weld_release_s`` (``data.eq_active``); no other weld exists.
 """
 
 from __future__ import annotations
@@ -26,6 +40,8 @@ import numpy as np
 import pinocchio as pin
 
 from bimanual._core import InvalidArgumentError, TaskSpace
+from bimanual.sim.pads import pad_frames
+from bimanual.sim.settings import GraspSettings, MujocoPlantSettings
 from bimanual.sim.spatial import quaternion_wxyz
 from bimanual.systems import example_robot_data_dir, to_pinocchio
 
@@ -146,7 +162,7 @@ def _no_collision(geom) -> None:
 def add_sticks(spec) -> None:
     """Visual capsules from each body to its children and sites (the .dae meshes were dropped)."""
     for body in spec.bodies:
-        if body.name in ("world", "object"):
+        if body.name in ("world", "object") or body.name.startswith("pad_"):
             continue
         for p in [np.asarray(c.pos, dtype=float) for c in body.bodies] + [
                 np.asarray(st.pos, dtype=float) for st in body.sites]:
@@ -159,8 +175,45 @@ def add_sticks(spec) -> None:
             _no_collision(g)
 
 
-def build_spec(setup, step_s: float, solref, solimp, sticks: bool = True) -> "mujoco.MjSpec":
-    """The MuJoCo model of ``setup`` (a ``bimanual.sim.setup.Setup``), see the module docstring."""
+#: Geom colours: pads, the object.
+PAD_RGBA = (0.15, 0.15, 0.15, 1.0)
+OBJECT_RGBA = (0.85, 0.6, 0.25, 0.8)
+#: solimp's last two entries (midpoint, power): MuJoCo's defaults.
+SOLIMP_TAIL = (0.5, 2.0)
+
+
+def cone_flag(cone: str) -> int:
+    return int(getattr(mujoco.mjtCone, f"mjCONE_{cone.upper()}"))
+
+
+def contact_pair(spec, geom1: str, geom2: str, mu: float, m: MujocoPlantSettings):
+    """An explicit contact pair with the settings' friction, condim, solref and solimp."""
+    pair = spec.add_pair()
+    pair.name, pair.geomname1, pair.geomname2 = f"{geom1}_{geom2}", geom1, geom2
+    pair.condim = int(m.contact_condim)
+    torsion, rolling = m.contact_torsional_friction, m.contact_rolling_friction
+    pair.friction = [mu, mu, torsion, rolling, rolling]
+    pair.solref = list(m.contact_solref)
+    pair.solimp = list(m.contact_solimp) + list(SOLIMP_TAIL)
+    return pair
+
+
+def add_weld(spec, name: str, objtype, name1: str, name2: str, solref, solimp):
+    eq = spec.add_equality()
+    eq.name, eq.type, eq.objtype = name, int(mujoco.mjtEq.mjEQ_WELD), int(objtype)
+    eq.name1, eq.name2 = name1, name2
+    eq.solref = list(solref)
+    eq.solimp = list(solimp) + list(SOLIMP_TAIL)  # eq.data keeps its default: torquescale 1
+    return eq
+
+
+def build_spec(setup, step_s: float, m: MujocoPlantSettings | None = None,
+               sticks: bool = True) -> "mujoco.MjSpec":
+    """The MuJoCo model of ``setup`` (a ``bimanual.sim.setup.Setup``; its ``grasp`` chooses welds or
+    pads) with the plant settings ``m``, see the module docstring."""
+    m = m if m is not None else MujocoPlantSettings()
+    grasp = getattr(setup, "grasp", None) or GraspSettings()
+    surface = grasp.contact == "surface"
     system = setup.system
     if setup.urdf is not None:
         locked = {j: float(v) for j, v in setup.q_locked.items()}
@@ -171,9 +224,14 @@ def build_spec(setup, step_s: float, solref, solimp, sticks: bool = True) -> "mu
     opt = spec.option
     opt.timestep = float(step_s)
     opt.gravity = np.asarray(system.gravity, dtype=float)
-    # No contacts; and no silent reset to the initial state when the accelerations blow up (the
-    # plant reports that as a divergence instead).
-    opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT) | int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+    # No silent reset to the initial state when the accelerations blow up (the plant reports that
+    # as a divergence instead); no contacts at all with welded hands.
+    opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+    if not surface:
+        opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    else:
+        opt.cone, opt.impratio = cone_flag(m.contact_cone), float(m.contact_impratio)
+        opt.noslip_iterations = int(m.contact_noslip_iterations)
     opt.jacobian = int(mujoco.mjtJacobian.mjJAC_DENSE)
     opt.integrator = int(mujoco.mjtIntegrator.mjINT_EULER)
     for j in spec.joints:
@@ -193,6 +251,7 @@ def build_spec(setup, step_s: float, solref, solimp, sticks: bool = True) -> "mu
     # Hand sites: the Pinocchio frame's placement in its parent body. With fusestatic off a URDF
     # link is a MuJoCo body whose frame is the link frame.
     robot = to_pinocchio(system)
+    hands = {}
     for frame_name, tag in ((system.frame_a, "a"), (system.frame_b, "b")):
         body, placement = spec.body(frame_name), None
         if body is None or setup.urdf is None:  # a frame on a joint's body
@@ -203,6 +262,7 @@ def build_spec(setup, step_s: float, solref, solimp, sticks: bool = True) -> "mu
             raise InvalidArgumentError(f"frame {frame_name!r}: expected a URDF link (a MuJoCo body) "
                                        "of that name")
         _site(body, f"hand_{tag}", placement, rgba=[0.9, 0.2, 0.2, 1.0])
+        hands[tag] = (body, np.eye(4) if placement is None else np.asarray(placement))
     obj = system.object
     ga, gb = np.asarray(obj.grasp_a), np.asarray(obj.grasp_b)
     ob = spec.worldbody.add_body()
@@ -221,14 +281,49 @@ def build_spec(setup, step_s: float, solref, solimp, sticks: bool = True) -> "mu
     if size is None:  # draw a slab between the grasp points
         size = (max(abs(ga[0, 3] - gb[0, 3]), 0.05), max(abs(ga[1, 3] - gb[1, 3]), 0.05), 0.05)
     g = ob.add_geom()
-    g.type, g.size, g.rgba = int(mujoco.mjtGeom.mjGEOM_BOX), 0.5 * np.array(size), [0.85, 0.6, 0.25, 0.8]
-    _no_collision(g)
-    for tag in ("a", "b"):
-        eq = spec.add_equality()
-        eq.name, eq.type, eq.objtype = f"weld_{tag}", int(mujoco.mjtEq.mjEQ_WELD), int(mujoco.mjtObj.mjOBJ_SITE)
-        eq.name1, eq.name2 = f"hand_{tag}", f"object_{tag}"
-        eq.solref = list(solref)
-        eq.solimp = list(solimp) + [0.5, 2.0]  # eq.data keeps its default: torquescale 1
+    g.name, g.type = "object_box", int(mujoco.mjtGeom.mjGEOM_BOX)
+    g.size, g.rgba = 0.5 * np.array(size), list(OBJECT_RGBA)
+    _no_collision(g)  # surface grasps: it touches the pads through its pairs only
+    site = int(mujoco.mjtObj.mjOBJ_SITE)
+    if not surface:
+        for tag in ("a", "b"):
+            add_weld(spec, f"weld_{tag}", site, f"hand_{tag}", f"object_{tag}", m.weld_solref,
+                     m.weld_solimp)
+    else:
+        g.friction = [grasp.mu, m.contact_torsional_friction, m.contact_rolling_friction]
+        _add_pads(spec, setup, grasp, m, hands)
+        if m.temporary_weld == "hands":
+            for tag in ("a", "b"):
+                add_weld(spec, f"weld_{tag}", site, f"hand_{tag}", f"object_{tag}", m.weld_solref,
+                         m.weld_solimp)
+        else:  # the object on a fixture: welded to the world where it starts
+            add_weld(spec, "weld_world", mujoco.mjtObj.mjOBJ_BODY, "object", "world",
+                     m.weld_solref, m.weld_solimp)
     if sticks:
         add_sticks(spec)
     return spec
+
+
+def _add_pads(spec, setup, grasp: GraspSettings, m: MujocoPlantSettings, hands: dict) -> None:
+    """A pad body on each hand at the grasp frame, its box geom pressing the object's face."""
+    if not m.pad_penetration < grasp.pad_thickness:
+        raise InvalidArgumentError(f"[plant.mujoco] pad_penetration: expected less than [grasp] "
+                                   f"pad_thickness = {grasp.pad_thickness:g} m, got "
+                                   f"{m.pad_penetration:g} m")
+    q0 = np.asarray(setup.q0)
+    T_hands = [np.asarray(T) for T in setup.system.hand_poses(q0)]
+    for pad, T_hand in zip(pad_frames(setup, grasp.pad_half_size), T_hands):
+        body, placement = hands[pad.name]  # the hand frame in the MuJoCo body
+        X = placement @ np.linalg.inv(T_hand) @ pad.T  # the pad frame in the MuJoCo body
+        pb = body.add_body()
+        pb.name = f"pad_{pad.name}"
+        pb.pos, pb.quat = X[:3, 3], quaternion_wxyz(X[:3, :3])
+        geom = pb.add_geom()
+        geom.name, geom.type = f"pad_{pad.name}", int(mujoco.mjtGeom.mjGEOM_BOX)
+        half = 0.5 * grasp.pad_thickness
+        geom.size = [grasp.pad_half_size[0], grasp.pad_half_size[1], half]
+        geom.pos = [0.0, 0.0, pad.face_distance + m.pad_penetration - half]
+        geom.rgba = list(PAD_RGBA)
+        geom.friction = [grasp.mu, m.contact_torsional_friction, m.contact_rolling_friction]
+        _no_collision(geom)
+        contact_pair(spec, geom.name, "object_box", grasp.mu, m)

@@ -17,6 +17,22 @@ applies the opposite on hand i; moved to the grasp point p_i:
 
 which is the controller's lambda_i (world-aligned at the grasp point, linear first; the plane
 keeps (f_x, f_y, m_z)). A static hold checks it against the object's weight (tests).
+
+Surface grasps ([grasp] contact = "surface", ``bimanual.sim.mujoco_model``): the contact rows of
+pad i's contact points give its wrench the same way, for either friction cone. lambda_i is then
+everything between hand i and the object: pad i's contacts, and the temporary weld of hand i
+while it is active. Each ``PeriodRecord.extras`` holds, at the end of the hold (t_(k+1)):
+
+- ``pad_lambda`` (2, 6): the pads' contact wrench alone, in lambda's convention (the object on
+  pad i, world axes, at grasp point i; pad i applies the opposite on the object);
+- ``normal_force`` (2) [N]: the force of pad i on the object along the pad's normal n_i
+  (> 0: pressing; n_a = +e, n_b = -e, ``bimanual.sim.pads``);
+- ``pad_contacts`` (2): contact points of each pad with the object;
+- ``released`` (bool): the temporary welds are off (from ``weld_release_s`` on);
+- ``slip_position_m``, ``slip_angle_rad`` (2): the object's CoM pose in pad i's frame relative to
+  that pose at release: |p - p_0| and |log3(R_0^T R)| (NaN before the release);
+- ``dropped`` (bool): since the release, a pad has had no contact point with the object at some
+  plant step (latched).
 """
 
 from __future__ import annotations
@@ -27,9 +43,12 @@ import pinocchio as pin
 from bimanual._core import InvalidArgumentError, TaskSpace
 from bimanual.sim.mujoco_model import build_spec, mujoco
 from bimanual.sim.plant import PeriodRecord, PlantState, SimulationDiverged
-from bimanual.sim.settings import PlantSettings
+from bimanual.sim.settings import GraspSettings, PlantSettings
 from bimanual.sim.spatial import PLANAR_ROWS, pose, quaternion_wxyz, rotation_from_wxyz
 
+#: MuJoCo's constraint types of contact rows.
+_CONTACT_ROWS = tuple(int(getattr(mujoco.mjtConstraint, f"mjCNSTR_CONTACT_{c}"))
+                      for c in ("FRICTIONLESS", "PYRAMIDAL", "ELLIPTIC"))
 #: MuJoCo's warnings that mean the state is no longer a simulation of the robot.
 _DIVERGENCE_WARNINGS = ("mjWARN_BADQACC", "mjWARN_BADQPOS", "mjWARN_BADQVEL")
 
@@ -47,11 +66,17 @@ class MujocoPlant:
         self.step_s = float(settings.step_s)
         if not (np.isfinite(self.step_s) and 0 < self.step_s <= 1e-2):
             raise InvalidArgumentError(f"step_s: expected a step in (0, 0.01] s, got {self.step_s!r}")
-        if not m.weld_solref[0] >= 2 * self.step_s - 1e-15:
-            raise InvalidArgumentError(
-                f"weld_solref: expected a time constant >= 2 step_s = {2 * self.step_s:g} s (MuJoCo's "
-                f"stability limit), got {m.weld_solref[0]:g} s")
-        self.spec = build_spec(setup, self.step_s, m.weld_solref, m.weld_solimp, sticks)
+        self.grasp = getattr(setup, "grasp", None) or GraspSettings()
+        self.surface = self.grasp.contact == "surface"
+        for name in ("weld_solref",) + (("contact_solref",) if self.surface else ()):
+            if not getattr(m, name)[0] >= 2 * self.step_s - 1e-15:
+                raise InvalidArgumentError(
+                    f"{name}: expected a time constant >= 2 step_s = {2 * self.step_s:g} s "
+                    f"(MuJoCo's stability limit), got {getattr(m, name)[0]:g} s")
+        if self.surface and self.system.task_space == TaskSpace.PLANAR:
+            raise InvalidArgumentError("[grasp] contact = 'surface': expected a spatial system (the "
+                                       "planar system's object is held by welds only)")
+        self.spec = build_spec(setup, self.step_s, m, sticks)
         self.model = self.spec.compile()
         self.data = mujoco.MjData(self.model)
         md = self.model
@@ -62,8 +87,17 @@ class MujocoPlant:
         jo = md.joint("object_free").id
         self._oq, self._od = md.jnt_qposadr[jo], md.jnt_dofadr[jo]
         self._obody = md.body("object").id
-        self._eq = [md.equality(f"weld_{t}").id for t in ("a", "b")]
+        # the welds between hand i and the object (rigid: always on; surface: until the release)
+        welds = {md.equality(i).name: i for i in range(md.neq)}
+        self._eq = [welds.get(f"weld_{t}", -1) for t in ("a", "b")]
+        self._temporary = list(welds.values()) if self.surface else []
         self._hand_sites = [md.site(f"hand_{t}").id for t in ("a", "b")]
+        if self.surface:
+            self._pad_geoms = np.array([md.geom(f"pad_{t}").id for t in ("a", "b")])
+            self._pad_bodies = [md.body(f"pad_{t}").id for t in ("a", "b")]
+            self.pad_face_distance = np.array([
+                float(md.geom_pos[g][2] + md.geom_size[g][2] - settings.mujoco.pad_penetration)
+                for g in self._pad_geoms])  # (2) [m] grasp point to the face, along n_i
         self._obj_sites = [md.site(f"object_{t}").id for t in ("a", "b")]
         self._rows = PLANAR_ROWS if self.system.task_space == TaskSpace.PLANAR else np.arange(6)
         self.S = np.asarray(self.system.actuation, dtype=float)
@@ -78,8 +112,11 @@ class MujocoPlant:
         T_a, _ = self.system.hand_poses(q)
         self.set_configuration(q, np.asarray(T_a) @ np.linalg.inv(np.asarray(self.system.object.grasp_a)))
         self.data.ctrl[:] = 0.0
-        mujoco.mj_forward(self.model, self.data)
         self.t = 0.0
+        self.released, self.dropped, self._X0 = False, False, None
+        if self.surface and self.grasp.weld_release_s <= 0.0:
+            self._release()
+        mujoco.mj_forward(self.model, self.data)
 
     def state(self) -> PlantState:
         d = self.data
@@ -92,21 +129,27 @@ class MujocoPlant:
         v0 = d.qvel[self._dadr].copy()
         d.ctrl[self._act] = self.S.T @ np.asarray(tau, dtype=float)  # (nv_r) joint torques
         worst = [0.0, 0.0]
+        release_s = self.grasp.weld_release_s - 0.5 * self.step_s  # the first step from then on
         for i in range(n_steps):
+            if self.surface and not self.released and self.t >= release_s:
+                self._release()
             mujoco.mj_step(m, d)  # forward + integrate: efc_* and qacc belong to the state it left
             self.t += self.step_s
             if i == 0:
-                lam_after, a_after = self._weld_wrenches(), d.qacc[self._dadr].copy()
+                lam_after, a_after = self._hand_wrenches(), d.qacc[self._dadr].copy()
             worst = np.maximum(worst, self._closure())
+            if self.released and not self.dropped:
+                self.dropped = bool(np.any(self._pad_contacts() == 0))
         mujoco.mj_forward(m, d)  # the state of t_(k+1) under the same torque
         worst = np.maximum(worst, self._closure())
         bad = [w for w in _DIVERGENCE_WARNINGS if d.warning[int(getattr(mujoco.mjtWarning, w))].number > 0]
         if bad:  # MuJoCo met NaN or huge accelerations (it would otherwise reset itself silently)
             raise SimulationDiverged(f"MuJoCo warns {', '.join(bad)} at t = {self.t:.4g} s")
-        return PeriodRecord(lambda_after=lam_after, lambda_end=self._weld_wrenches(), a_after=a_after,
+        return PeriodRecord(lambda_after=lam_after, lambda_end=self._hand_wrenches(), a_after=a_after,
                             a_end=d.qacc[self._dadr].copy(),
                             a_mean=(d.qvel[self._dadr] - v0) / (n_steps * self.step_s),
-                            closure_position=float(worst[0]), closure_orientation=float(worst[1]))
+                            closure_position=float(worst[0]), closure_orientation=float(worst[1]),
+                            extras=self.grasp_record() if self.surface else {})
 
     # --- helpers ---------------------------------------------------------------------------
     def set_configuration(self, q: np.ndarray, T_o: np.ndarray) -> None:
@@ -117,22 +160,78 @@ class MujocoPlant:
         d.qpos[self._oq + 3:self._oq + 7] = quaternion_wxyz(T_o[:3, :3])
         mujoco.mj_kinematics(self.model, d)
 
-    def _weld_wrenches(self) -> np.ndarray:
-        """(2, k) the weld wrenches of the last forward pass, the controller's convention."""
+    def _wrench(self, rows: np.ndarray, i: int) -> np.ndarray:
+        """(6) what the object applies on hand i through the constraint rows ``rows`` of the last
+        forward pass: the controller's convention (world axes, at grasp point i, linear first)."""
         m, d = self.model, self.data
         J = d.efc_J.reshape(d.nefc, m.nv)
         R_o = d.xmat[self._obody].reshape(3, 3)
         p_o = d.xipos[self._obody]
+        gen = J[rows][:, self._od:self._od + 6].T @ d.efc_force[rows]  # (6) on the free joint
+        F, M = gen[:3], R_o @ gen[3:]  # world axes; body axes -> world, about the CoM
+        p_i = d.site_xpos[self._hand_sites[i]]
+        return -np.concatenate([F, M + np.cross(p_o - p_i, F)])
+
+    def _weld_rows(self, i: int) -> np.ndarray:
+        d = self.data
+        if self._eq[i] < 0:
+            return np.zeros(0, dtype=int)
+        return np.flatnonzero((d.efc_type == int(mujoco.mjtConstraint.mjCNSTR_EQUALITY))
+                              & (d.efc_id == self._eq[i]))
+
+    def _pad_rows(self, i: int) -> np.ndarray:
+        d = self.data
+        rows = np.flatnonzero(np.isin(d.efc_type, _CONTACT_ROWS))
+        geoms = d.contact.geom[d.efc_id[rows]] if rows.size else np.zeros((0, 2), dtype=int)
+        return rows[np.any(geoms == self._pad_geoms[i], axis=1)]
+
+    def _hand_wrenches(self) -> np.ndarray:
+        """(2, k) hand i's weld and (surface) pad i's contacts, the controller's convention."""
         lam = np.empty((2, 6))
-        for i, eq in enumerate(self._eq):
-            rows = np.flatnonzero((d.efc_type == int(mujoco.mjtConstraint.mjCNSTR_EQUALITY))
-                                  & (d.efc_id == eq))
-            gen = J[rows][:, self._od:self._od + 6].T @ d.efc_force[rows]  # (6) on the free joint
-            F, M = gen[:3], R_o @ gen[3:]  # world axes; body axes -> world, about the CoM
-            p_i = d.site_xpos[self._hand_sites[i]]
-            lam[i, :3] = -F
-            lam[i, 3:] = -(M + np.cross(p_o - p_i, F))
+        for i in range(2):
+            rows = self._weld_rows(i)
+            if self.surface:
+                rows = np.concatenate([rows, self._pad_rows(i)])
+            lam[i] = self._wrench(rows, i)
         return lam[:, self._rows]
+
+    def pad_wrenches(self) -> np.ndarray:
+        """(2, 6) the pads' contact wrenches of the last forward pass, lambda's convention."""
+        return np.array([self._wrench(self._pad_rows(i), i) for i in range(2)])
+
+    def pad_poses(self) -> list[np.ndarray]:
+        """[(4, 4)] the pad frames now (origin at the grasp point, z = n_i into the object)."""
+        d = self.data
+        return [pose(d.xmat[b].reshape(3, 3), d.xpos[b]) for b in self._pad_bodies]
+
+    def _object_in_pads(self) -> list[np.ndarray]:
+        T_o = self.state().T_o
+        return [np.linalg.inv(T_p) @ T_o for T_p in self.pad_poses()]
+
+    def _pad_contacts(self) -> np.ndarray:
+        """(2) contact points of each pad with the object (the state of the last forward pass)."""
+        g = self.data.contact.geom  # (ncon, 2)
+        return np.array([int(np.count_nonzero(np.any(g == pg, axis=1))) for pg in self._pad_geoms])
+
+    def _release(self) -> None:
+        """Switch the temporary welds off; the object's pose in each pad frame is the slip's zero."""
+        self.data.eq_active[self._temporary] = 0
+        mujoco.mj_kinematics(self.model, self.data)
+        self.released, self._X0 = True, self._object_in_pads()
+
+    def grasp_record(self) -> dict:
+        """The surface grasp at the last forward pass: see the module docstring."""
+        lam = self.pad_wrenches()
+        normals = [T[:3, 2] for T in self.pad_poses()]
+        slip_p, slip_r = np.full(2, np.nan), np.full(2, np.nan)
+        if self.released:
+            for i, (X, X0) in enumerate(zip(self._object_in_pads(), self._X0)):
+                slip_p[i] = np.linalg.norm(X[:3, 3] - X0[:3, 3])
+                slip_r[i] = np.linalg.norm(pin.log3(X0[:3, :3].T @ X[:3, :3]))
+        return {"pad_lambda": lam,
+                "normal_force": np.array([-lam[i, :3] @ normals[i] for i in range(2)]),
+                "pad_contacts": self._pad_contacts(), "released": self.released,
+                "slip_position_m": slip_p, "slip_angle_rad": slip_r, "dropped": self.dropped}
 
     def _closure(self) -> tuple[float, float]:
         d = self.data

@@ -11,11 +11,15 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 
-def setting(default, unit: str = "", doc: str = "", choices: tuple | None = None, **kw):
-    """A dataclass field carrying its unit, its meaning and, for strings, the valid choices."""
+def setting(default, unit: str = "", doc: str = "", choices: tuple | None = None,
+            allow_inf: bool = False, **kw):
+    """A dataclass field carrying its unit, its meaning and, for strings and integers, the valid
+    choices; ``allow_inf``: a number that may be +inf (TOML's ``inf``: no bound)."""
     meta = {"unit": unit, "doc": doc}
     if choices is not None:
         meta["choices"] = tuple(choices)
+    if allow_inf:
+        meta["allow_inf"] = True
     if isinstance(default, (list, dict, set)):
         return field(default_factory=lambda: type(default)(default), metadata=meta, **kw)
     return field(default=default, metadata=meta, **kw)
@@ -27,6 +31,10 @@ INITIAL_ESTIMATES = ("zero", "static_hold")
 TDE_ACCELERATIONS = ("start_of_hold", "end_of_hold", "mean")
 PLANTS = ("pinocchio", "mujoco")
 INTEGRATORS = ("semi_implicit_euler", "rk4")
+CONTACT_MODELS = ("rigid", "surface")
+CONTACT_CONES = ("pyramidal", "elliptic")
+CONTACT_CONDIMS = (3, 4, 6)
+TEMPORARY_WELDS = ("hands", "world")
 
 
 @dataclass(frozen=True)
@@ -62,6 +70,33 @@ class ControllerSettings:
 
 
 @dataclass(frozen=True)
+class GraspSettings:
+    """How each hand holds the object: a weld, or a flat pad pressing a face of the object.
+
+    A surface grasp has a flat rectangular pad centred on the grasp point, its normal n_a = +e on
+    hand a and n_b = -e on hand b (e: the unit vector from grasp point a to grasp point b at the
+    initial configuration), pressing into the object. The controller's limits use mu, the pad
+    size, f_min and f_max; the MuJoCo plant builds the pads (``bimanual.sim.pads``); the Pinocchio
+    plant welds the hands to the object in either mode."""
+
+    contact: str = setting("rigid", "", "rigid: each hand welded to the object; surface: a pad "
+                           "pressing a face, friction only (MuJoCo)", CONTACT_MODELS)
+    friction_cones: bool = setting(False, "", "the controller keeps each pad's contact wrench "
+                                   "inside its linearised contact wrench cone (surface only)")
+    mu: float = setting(0.6, "", "friction coefficient of the pads on the object (surface only)")
+    pad_half_size: tuple = setting((0.03, 0.03), "m", "pad half sizes along the tangents e1, e2 "
+                                   "(surface only); a Baxter finger pad is about 3 cm wide")
+    pad_thickness: float = setting(0.01, "m", "pad thickness along its normal, MuJoCo's pad geoms "
+                                   "(surface only)")
+    f_min: float = setting(0.0, "N", "least normal force of each pad (the controller's bound)")
+    f_max: float = setting(float("inf"), "N", "largest normal force of each pad, the grip bound "
+                           "(the controller's); inf: none", allow_inf=True)
+    weld_release_s: float = setting(0.25, "s", "the object starts on temporary welds, released at "
+                                    "this time once the squeeze is built; 0: free from the start "
+                                    "(surface only)")
+
+
+@dataclass(frozen=True)
 class PinocchioPlantSettings:
     """Pinocchio's constrained dynamics of arms + object body (``bimanual.sim.pinocchio_plant``)."""
 
@@ -76,12 +111,39 @@ class PinocchioPlantSettings:
 
 @dataclass(frozen=True)
 class MujocoPlantSettings:
-    """MuJoCo, the object a free body welded to both hands (``bimanual.sim.mujoco_plant``)."""
+    """MuJoCo, the object a free body welded to both hands, or held by the friction of two pads
+    ([grasp] contact = "surface"; ``bimanual.sim.mujoco_plant``)."""
 
     weld_solref: tuple = setting((0.002, 1.0), "s, -", "weld time constant (>= 2 step_s) and "
                                  "damping ratio")
     weld_solimp: tuple = setting((0.9999, 0.9999, 0.001), "-, -, m",
                                  "weld impedance d0, dmax, width (0.9999 is MuJoCo's maximum)")
+    # --- [grasp] contact = "surface": the pad-object contacts and the temporary welds
+    temporary_weld: str = setting("hands", "", "surface grasps until weld_release_s: each hand "
+                                  "welded to the object (weld_solref, weld_solimp), or the object "
+                                  "welded to the world (a fixture the hands squeeze it on)",
+                                  TEMPORARY_WELDS)
+    contact_cone: str = setting("elliptic", "", "friction cone; MuJoCo's default pyramidal cone "
+                                "creeps about 3 times faster (bimanual.study.creep_study)",
+                                CONTACT_CONES)
+    contact_impratio: float = setting(100.0, "", "frictional-to-normal impedance ratio; soft "
+                                      "friction creeps at a speed ~ 1/impratio (MuJoCo's default "
+                                      "1; Menagerie's quadrupeds use 100)")
+    contact_condim: int = setting(3, "", "contact dimension: 3 sliding friction; 4 + torsional; "
+                                  "6 + rolling (each contact point of a pad)", CONTACT_CONDIMS)
+    contact_solref: tuple = setting((0.02, 1.0), "s, -", "contact time constant (>= 2 step_s) "
+                                    "and damping ratio (MuJoCo's default)")
+    contact_solimp: tuple = setting((0.9, 0.95, 0.001), "-, -, m", "contact impedance d0, dmax, "
+                                    "width (MuJoCo's default); creep ~ (1 - d) / d")
+    contact_torsional_friction: float = setting(0.005, "m", "torsional friction per contact "
+                                                "point, condim 4 and 6 (MuJoCo's default)")
+    contact_rolling_friction: float = setting(0.0001, "m", "rolling friction per contact point, "
+                                              "condim 6 (MuJoCo's default)")
+    contact_noslip_iterations: int = setting(0, "", "MuJoCo's no-slip post-solver iterations; > 0 "
+                                             "hides the creep of soft friction rather than "
+                                             "modelling friction (keep 0 to measure it)")
+    pad_penetration: float = setting(1.0e-4, "m", "initial overlap of each pad with the object's "
+                                     "face: the squeeze the pads start with")
 
 
 @dataclass(frozen=True)

@@ -161,7 +161,8 @@ def expected(hint, domain=None, default=None, meta=None, where: tuple = ()) -> s
     if hint is bool:
         return "true or false"
     if hint in (int, float):
-        return _number_phrase(hint, domain)
+        phrase = _number_phrase(hint, domain)
+        return phrase + " or inf" if meta and meta.get("allow_inf") else phrase
     if hint is str:
         return "a string"
     if is_table(hint):
@@ -206,10 +207,15 @@ def _convert(hint, value, domain, default, meta):
             x = float(value)
         except OverflowError:
             raise _Mismatch from None
+        if x == math.inf and (meta or {}).get("allow_inf") and _in_domain(x, domain):
+            return x  # no bound
         if not math.isfinite(x) or not _in_domain(x, domain):
             raise _Mismatch
         if abs(x) > INPUT_BOUND:
             raise _TooLarge
+        choices = (meta or {}).get("choices")
+        if choices and x not in choices:
+            raise _Mismatch
         return int(value) if hint is int else x
     if hint is str:
         choices = (meta or {}).get("choices")

@@ -13,8 +13,13 @@ value in TOML syntax (a bare word such as ``mujoco`` is a string) and is applied
 before it is checked, so it is checked exactly like the file. Every mistake raises
 ``ScenarioError`` naming the file (and the override), the key, what was expected and what was
 received. A key that has no effect in the chosen mode is an error that says so: the model-free
-controller has no posture task; the built-in planar system has its own object, frames and gravity.
-``[plant.pinocchio]`` and ``[plant.mujoco]`` may both appear: ``[plant] type`` picks the one used.
+controller has no posture task; the built-in planar system has its own object, frames and gravity;
+a welded grasp ([grasp] contact = "rigid") has no pads, friction or release, so the keys of surface
+grasps are refused with it when they differ from their defaults (a written default is harmless,
+so ``--set grasp.contact=rigid`` still compares a friction scenario with welds; f_min and f_max
+bound the normal force of either kind of grasp). ``[plant.pinocchio]`` and ``[plant.mujoco]`` may
+both appear: ``[plant] type`` picks the one used; the Pinocchio plant welds the hands to the
+object whatever [grasp] contact says (the controller still applies its contact model).
 """
 
 from __future__ import annotations
@@ -36,7 +41,8 @@ from bimanual._core import (
 )
 from bimanual.study.overrides import apply_overrides, parse_override
 from bimanual.sim.plant import MAX_SUBSTEPS, substeps
-from bimanual.study.reader import ScenarioError, Source, read_table, show, tomllib
+from bimanual.sim.settings import GraspSettings, MujocoPlantSettings
+from bimanual.study.reader import ScenarioError, Source, default_of, read_table, show, tomllib
 from bimanual.study.schema import BUILTINS, ERD_PREFIX, MOVED_KEYS, SETTINGS_DOMAINS, Scenario
 from bimanual.systems import example_robot_data_dir, paper_planar_system
 
@@ -173,6 +179,67 @@ def _check(s: Scenario, doc: dict, src: Source) -> None:
     if max(solimp[:2]) > MUJOCO_MAX_IMPEDANCE:
         raise src.error(("plant", "mujoco", "weld_solimp"), f"expected d0 and dmax <= "
                         f"{MUJOCO_MAX_IMPEDANCE} (MuJoCo clips larger values), got {list(solimp)}")
+    _check_grasp(s, doc, src)
+
+
+#: [grasp] keys that only surface grasps use, and [plant.mujoco] keys of the pad contacts.
+_SURFACE_GRASP_KEYS = ("friction_cones", "mu", "pad_half_size", "pad_thickness", "weld_release_s")
+_SURFACE_MUJOCO_KEYS = ("temporary_weld", "contact_cone", "contact_impratio", "contact_condim",
+                        "contact_solref", "contact_solimp", "contact_torsional_friction",
+                        "contact_rolling_friction", "contact_noslip_iterations", "pad_penetration")
+
+
+def _differs(value, cls, name: str) -> bool:
+    """A value other than the field's default (a default written out has no effect either way)."""
+    return value != default_of(cls.__dataclass_fields__[name])
+
+
+def _check_grasp(s: Scenario, doc: dict, src: Source) -> None:
+    g, p = s.grasp, s.plant
+    m = p.mujoco
+    contact = ("grasp", "contact")
+    if not g.f_min <= g.f_max:
+        raise src.error(("grasp", "f_min"), f"expected at most f_max = {g.f_max:g} N, got "
+                        f"{g.f_min:g} N", also=(("grasp", "f_max"),))
+    if g.contact == "rigid":
+        for name in _SURFACE_GRASP_KEYS:
+            if _present(doc, "grasp", name) and _differs(getattr(g, name), GraspSettings, name):
+                raise src.error(("grasp", name), "has no effect with contact = 'rigid' (a weld "
+                                "has no pad, friction or release); set contact = 'surface' or "
+                                "remove it", also=(contact,))
+        for name in _SURFACE_MUJOCO_KEYS:
+            if _present(doc, "plant", "mujoco", name) and _differs(getattr(m, name),
+                                                                    MujocoPlantSettings, name):
+                raise src.error(("plant", "mujoco", name), "has no effect with [grasp] contact = "
+                                "'rigid' (it sets the pads' contacts); remove it", also=(contact,))
+        return
+    if s.robot.builtin is not None:
+        raise src.error(contact, f"expected 'rigid' with builtin = {s.robot.builtin!r} (the "
+                        f"planar object has no faces for pads), got 'surface'",
+                        also=(("robot", "builtin"),))
+    if s.object is not None and s.object.size is None:
+        raise src.error(contact, "'surface' expects [object] size (a box whose faces the pads "
+                        "press), got an inertia only", also=(("object", "inertia"),))
+    if m.contact_condim < 4 and _present(doc, "plant", "mujoco", "contact_torsional_friction"):
+        raise src.error(("plant", "mujoco", "contact_torsional_friction"), f"has no effect with "
+                        f"contact_condim = {m.contact_condim} (torsional friction needs 4 or 6)",
+                        also=(("plant", "mujoco", "contact_condim"),))
+    if m.contact_condim < 6 and _present(doc, "plant", "mujoco", "contact_rolling_friction"):
+        raise src.error(("plant", "mujoco", "contact_rolling_friction"), f"has no effect with "
+                        f"contact_condim = {m.contact_condim} (rolling friction needs 6)",
+                        also=(("plant", "mujoco", "contact_condim"),))
+    if p.type == "mujoco" and m.contact_solref[0] < 2 * p.step_s:
+        raise src.error(("plant", "mujoco", "contact_solref"), f"expected a time constant >= 2 "
+                        f"step_s = {2 * p.step_s:g} s (MuJoCo's stability limit), got "
+                        f"{m.contact_solref[0]:g} s", also=(("plant", "step_s"), ("plant", "type")))
+    if max(m.contact_solimp[:2]) > MUJOCO_MAX_IMPEDANCE:
+        raise src.error(("plant", "mujoco", "contact_solimp"), f"expected d0 and dmax <= "
+                        f"{MUJOCO_MAX_IMPEDANCE} (MuJoCo clips larger values), got "
+                        f"{list(m.contact_solimp)}")
+    if not m.pad_penetration < g.pad_thickness:
+        raise src.error(("plant", "mujoco", "pad_penetration"), f"expected less than [grasp] "
+                        f"pad_thickness = {g.pad_thickness:g} m, got {m.pad_penetration:g} m",
+                        also=(("grasp", "pad_thickness"),))
 
 
 def _check_builtin(s: Scenario, doc: dict, src: Source) -> None:
@@ -269,8 +336,8 @@ def build(s: Scenario, short: bool = False, check_reach: bool = True):
     from bimanual.sim.spatial import box_inertia, planar_pose, pose
     from bimanual.sim.trajectory import PiecewiseQuintic, SE3Quintic
 
-    common = dict(name=s.name, controller=s.controller, plant=s.plant, horizon_s=s.horizon(short),
-                  description=s.description)
+    common = dict(name=s.name, controller=s.controller, plant=s.plant, grasp=s.grasp,
+                  horizon_s=s.horizon(short), description=s.description)
     if s.planar:
         t = s.trajectory
         system = paper_planar_system(s.robot.variant)
@@ -316,6 +383,13 @@ def build(s: Scenario, short: bool = False, check_reach: bool = True):
     setup = Setup(system=system, q0=q0, reference=reference, T_o0=T_o0, urdf=urdf,
                   q_locked={j: r.q_locked.get(j, 0.0) for j in r.locked_joints},
                   object_size=o.size, **common)
+    if s.grasp.contact == "surface":  # the pads press two faces flat at q0
+        from bimanual.sim.pads import PadPlacementError, pad_frames
+
+        try:
+            pad_frames(setup, s.grasp.pad_half_size)
+        except PadPlacementError as e:
+            raise s.error(("grasp", e.key), e.detail) from None
     if check_reach:
         check_waypoints_reach(s, setup)
     return setup

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Dict, Iterator, Optional, Tuple
 
-from bimanual.sim.settings import ControllerSettings, PlantSettings
+from bimanual.sim.settings import ControllerSettings, GraspSettings, PlantSettings
 from bimanual.study.reader import (
     NONNEGATIVE,
     POSITIVE,
@@ -65,6 +65,20 @@ SETTINGS_DOMAINS = {
     "PinocchioPlantSettings.proximal_max_iter": between(1, 1000),
     "MujocoPlantSettings.weld_solref": POSITIVE,
     "MujocoPlantSettings.weld_solimp": POSITIVE,
+    "MujocoPlantSettings.contact_impratio": POSITIVE,
+    "MujocoPlantSettings.contact_solref": POSITIVE,
+    "MujocoPlantSettings.contact_solimp": POSITIVE,
+    "MujocoPlantSettings.contact_torsional_friction": NONNEGATIVE,
+    "MujocoPlantSettings.contact_rolling_friction": NONNEGATIVE,
+    # a bound on the work of one plant step
+    "MujocoPlantSettings.contact_noslip_iterations": between(0, 1000),
+    "MujocoPlantSettings.pad_penetration": NONNEGATIVE,
+    "GraspSettings.mu": POSITIVE,
+    "GraspSettings.pad_half_size": POSITIVE,
+    "GraspSettings.pad_thickness": POSITIVE,
+    "GraspSettings.f_min": NONNEGATIVE,
+    "GraspSettings.f_max": POSITIVE,
+    "GraspSettings.weld_release_s": NONNEGATIVE,
     "PlantSettings.step_s": POSITIVE,
 }
 
@@ -161,6 +175,8 @@ class Scenario:
     description: str = key("", "", "one line for the report")
     robot: RobotSettings = key(RobotSettings(), "", "the robot", required=True)
     object: Optional[ObjectSettings] = key(None, "", "the held object (URDF robots)")
+    grasp: GraspSettings = key(GraspSettings(), "", "how the hands hold the object: welds, or "
+                                                    "pads and friction")
     trajectory: TrajectorySettings = key(TrajectorySettings(), "", "the object's reference",
                                          required=True)
     controller: ControllerSettings = key(ControllerSettings(), "", "the controller")
