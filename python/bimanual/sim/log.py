@@ -44,7 +44,8 @@ class Log:
     closure_orientation: np.ndarray  #: (N) [rad]
     valid: np.ndarray  #: (N) bool: steps the prediction error counts (model-free: estimate ready)
     wall_time_s: float = 0.0
-    extras: dict = field(default_factory=dict)
+    extras: dict = field(default_factory=dict)  #: the plants' PeriodRecord.extras, a list per key
+    stopped: str = ""  #: why the run ended before its horizon ("": it did not)
 
     @classmethod
     def empty(cls, n: int, nq: int, nv: int, nu: int, k: int, contact_names: tuple, **meta) -> "Log":
@@ -68,6 +69,7 @@ class Log:
             if isinstance(value, np.ndarray) and value.shape[:1] == self.t.shape[:1] and name != "t":
                 setattr(self, name, value[:n])
         self.t = self.t[:n]
+        self.extras = {key: values[:n] for key, values in self.extras.items()}
 
     # --- views -------------------------------------------------------------------------------
     @property

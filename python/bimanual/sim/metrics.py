@@ -12,6 +12,9 @@ from bimanual._core import force_split
 from bimanual.sim.log import Log
 
 FORCE_SAMPLING = ("after_update", "end_of_hold")
+#: A surface grasp holds the object while it slides less than this on each pad and no pad loses
+#: contact [m].
+HELD_SLIP_M = 0.01
 #: The welds load from zero force at t = 0; "settled" metrics start here [s].
 SETTLE_S = 0.2
 
@@ -99,6 +102,41 @@ def tracking_metrics(log: Log) -> dict:
     }
 
 
+def grasp_metrics(log: Log) -> dict:
+    """A surface grasp's numbers (MuJoCo plant, ``bimanual.sim.mujoco_plant``), {} otherwise.
+
+    Over the periods that end after the temporary welds' release: ``slip_max_m`` and
+    ``slip_max_rad`` (largest over both pads of the sliding at the pad's centre and the rotation
+    in the pad's frame since the release), ``normal_force_min_n`` (per pad [a, b], the least
+    normal force), ``dropped`` (a pad lost contact), ``object_held`` (slip under ``HELD_SLIP_M``
+    and not dropped). None where the welds were never released."""
+    ex = log.extras
+    if "released" not in ex:
+        return {}
+    released = np.asarray(ex["released"], dtype=bool)
+    dropped = bool(np.any(ex["dropped"]))
+    end = log.t + 1.0 / log.control_rate_hz  # (N) [s] the end of each period
+    out = {
+        # the welds go at the first plant step of the first released period (on the control grid)
+        "released_at_s": float(log.t[np.argmax(released)]) if released.any() else None,
+        "dropped": dropped,
+        "dropped_at_s": float(end[np.argmax(np.asarray(ex["dropped"]))]) if dropped else None,
+        "stopped": log.stopped or None,
+    }
+    if not released.any():
+        normal = np.asarray(ex["normal_force"])  # (N, 2)
+        return {**out, "object_held": None, "slip_max_m": None, "slip_max_rad": None,
+                "normal_force_min_n": np.min(normal, axis=0).tolist()}
+    slip = np.asarray(ex["slip_position_m"])[released]  # (n, 2) [m]
+    angle = np.asarray(ex["slip_angle_rad"])[released]  # (n, 2) [rad]
+    normal = np.asarray(ex["normal_force"])[released]  # (n, 2) [N]
+    slip_max = float(np.max(slip))
+    return {**out, "object_held": bool(slip_max < HELD_SLIP_M and not dropped),
+            "slip_max_m": slip_max, "slip_max_rad": float(np.max(angle)),
+            "slip_max_m_per_pad": np.max(slip, axis=0).tolist(),
+            "normal_force_min_n": np.min(normal, axis=0).tolist()}
+
+
 def run_summary(log: Log) -> dict:
     """The ``run`` record of a scenario's summary.json."""
     out = {
@@ -127,4 +165,5 @@ def run_summary(log: Log) -> dict:
         out["settled"] = {"from_s": SETTLE_S, **{k: st[k] for k in keys}}
     end = prediction_metrics(log, log.lambda_end, log.valid)
     out["end_of_hold"] = {k: end[k] for k in keys}
+    out.update(grasp_metrics(log))
     return out

@@ -29,8 +29,12 @@ while it is active. Each ``PeriodRecord.extras`` holds, at the end of the hold (
   (> 0: pressing; n_a = +e, n_b = -e, ``bimanual.sim.pads``);
 - ``pad_contacts`` (2): contact points of each pad with the object;
 - ``released`` (bool): the temporary welds are off (from ``weld_release_s`` on);
-- ``slip_position_m``, ``slip_angle_rad`` (2): the object's CoM pose in pad i's frame relative to
-  that pose at release: |p - p_0| and |log3(R_0^T R)| (NaN before the release);
+- ``slip_m`` (2, 3) [m], pad frames (t1, t2, n): how far the object's point that was at the
+  centre of pad i's surface at the release has moved in pad i's frame (sliding along t1, t2;
+  compression along n); ``slip_position_m`` (2) its length; ``slip_angle_rad`` (2) the rotation of
+  the object in pad i's frame since the release, |log3(R_0^T R)| (NaN before the release). The
+  point on the face, not the CoM: a rotation of 1 mrad alone moves the CoM of ``baxter_box``
+  0.24 mm in a pad's frame;
 - ``dropped`` (bool): since the release, a pad has had no contact point with the object at some
   plant step (latched).
 """
@@ -214,24 +218,29 @@ class MujocoPlant:
         return np.array([int(np.count_nonzero(np.any(g == pg, axis=1))) for pg in self._pad_geoms])
 
     def _release(self) -> None:
-        """Switch the temporary welds off; the object's pose in each pad frame is the slip's zero."""
+        """Switch the temporary welds off; the object's pose in each pad frame is the slip's zero,
+        and the object's point at the centre of each pad's surface the point whose sliding is
+        measured."""
         self.data.eq_active[self._temporary] = 0
         mujoco.mj_kinematics(self.model, self.data)
         self.released, self._X0 = True, self._object_in_pads()
+        self._face = [np.array([0.0, 0.0, s, 1.0]) for s in self.pad_face_distance]  # pad frames
+        self._face_o = [np.linalg.solve(X0, c) for X0, c in zip(self._X0, self._face)]  # object
 
     def grasp_record(self) -> dict:
         """The surface grasp at the last forward pass: see the module docstring."""
         lam = self.pad_wrenches()
         normals = [T[:3, 2] for T in self.pad_poses()]
-        slip_p, slip_r = np.full(2, np.nan), np.full(2, np.nan)
+        slip, slip_r = np.full((2, 3), np.nan), np.full(2, np.nan)
         if self.released:
             for i, (X, X0) in enumerate(zip(self._object_in_pads(), self._X0)):
-                slip_p[i] = np.linalg.norm(X[:3, 3] - X0[:3, 3])
+                slip[i] = (X @ self._face_o[i] - self._face[i])[:3]
                 slip_r[i] = np.linalg.norm(pin.log3(X0[:3, :3].T @ X[:3, :3]))
         return {"pad_lambda": lam,
                 "normal_force": np.array([-lam[i, :3] @ normals[i] for i in range(2)]),
                 "pad_contacts": self._pad_contacts(), "released": self.released,
-                "slip_position_m": slip_p, "slip_angle_rad": slip_r, "dropped": self.dropped}
+                "slip_m": slip, "slip_position_m": np.linalg.norm(slip, axis=1),
+                "slip_angle_rad": slip_r, "dropped": self.dropped}
 
     def _closure(self) -> tuple[float, float]:
         d = self.data

@@ -4,7 +4,10 @@ At each control instant t_k = k / rate the controller reads the plant's arm stat
 object reference, its torque is held for the control period (``Plant.hold``), and the plant
 reports its contact forces right after the torque update (the plant's dynamics at the state of
 t_k under the new torque: what the controller predicts) and at the end of the hold. The paper's
-study and every scenario run through ``run``.
+study and every scenario run through ``run``. A run whose plant reports the object dropped (a pad
+lost contact, ``PeriodRecord.extras["dropped"]``) stops at the end of that period, with the reason
+in ``Log.stopped``: the controller still acts on the closed chain that no longer exists, and the
+arms would soon diverge.
 """
 
 from __future__ import annotations
@@ -133,6 +136,12 @@ def divergence_hint(setup: Setup) -> str:
             return (f"likely the plant's Baumgarte gains are too high for its step "
                     f"(baumgarte_kp h^2 = {b.baumgarte_kp * h * h:.3g}, baumgarte_kd h = "
                     f"{b.baumgarte_kd * h:.3g} with h = {h:g} s; keep them below 1 and 2)")
+    if setup.plant.type == "mujoco" and setup.grasp.contact == "surface":
+        m = setup.plant.mujoco
+        return (f"likely the controller asks the pads for more than friction gives, or MuJoCo's "
+                f"contacts or welds are too stiff for the step (contact_solref = "
+                f"{tuple(m.contact_solref)}, weld_solref = {tuple(m.weld_solref)}, step "
+                f"{setup.plant.step_s:g} s)")
     if setup.plant.type == "mujoco":
         m = setup.plant.mujoco
         return (f"likely MuJoCo's welds are too stiff or underdamped for the step (solref = "
@@ -234,5 +243,9 @@ def run(setup: Setup, plant: Plant | None = None, horizon_s: float | None = None
             raise SimulationDiverged(
                 f"{setup.name}: the {plant.name} plant diverged at t = {t + period:.4g} s "
                 f"(non-finite state); {divergence_hint(setup)}")
+        if record.extras.get("dropped"):
+            log.truncate(i + 1)
+            log.stopped = f"the object was dropped at t = {t + period:.4g} s (a pad lost contact)"
+            break
     log.wall_time_s = time.perf_counter() - wall0
     return log
