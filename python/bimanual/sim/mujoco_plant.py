@@ -78,8 +78,8 @@ class MujocoPlant:
                     f"{name}: expected a time constant >= 2 step_s = {2 * self.step_s:g} s "
                     f"(MuJoCo's stability limit), got {getattr(m, name)[0]:g} s")
         if self.surface and self.system.task_space == TaskSpace.PLANAR:
-            raise InvalidArgumentError("[grasp] contact = 'surface': expected a spatial system (the "
-                                       "planar system's object is held by welds only)")
+            raise InvalidArgumentError("[grasp] contact = 'surface': expected a spatial system "
+                                       "(the planar system's object is held by welds only)")
         self.spec = build_spec(setup, self.step_s, m, sticks)
         self.model = self.spec.compile()
         self.data = mujoco.MjData(self.model)
