@@ -196,13 +196,14 @@ def creep_table(rig: CreepRig = CreepRig(), contact: MujocoPlantSettings = Mujoc
 
 def creep_markdown(rows: Sequence[dict]) -> str:
     """The table as markdown: one line per row."""
-    head = ("| cone | impratio | condim | solref | solimp | slip after the hold [mm] | creep "
-            "[mm/s] | rotation [mrad] | normal force [N] | dropped |")
-    lines = [head, "|" + " --- |" * 10]
+    head = ("| cone | impratio | condim | solref | solimp | noslip iterations | slip after the hold "
+            "[mm] | creep [mm/s] | rotation [mrad] | normal force [N] | dropped |")
+    lines = [head, "|" + " --- |" * 11]
     for r in rows:
         solref, solimp = (", ".join(f"{x:g}" for x in r[k]) for k in ("solref", "solimp"))
         lines.append(
             f"| {r['cone']} | {r['impratio']:g} | {r['condim']} | {solref} | {solimp} | "
+            f"{r['noslip_iterations']} | "
             f"{1e3 * r['slip_m']:.3g} | {1e3 * r['slip_rate_m_per_s']:.3g} | "
             f"{1e3 * r['slip_rad']:.3g} | {r['normal_force_n']:.3g} | "
             f"{'yes' if r['dropped'] else 'no'} |")
