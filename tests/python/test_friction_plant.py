@@ -237,8 +237,21 @@ def test_a_scenarios_creep_uses_its_contact_settings():
     row = creep_study.scenario_creep(setup, squeeze_n=15.0, hold_s=0.5)
     assert (row["cone"], row["impratio"], row["mu"], row["squeeze_n"]) == ("elliptic", 10.0, 0.8, 15.0)
     assert row["step_s"] == setup.plant.step_s and row["mass_kg"] == 2.0
-    masses = creep_study.hand_masses_along_e(setup)
+    masses = creep_study.pad_masses(setup)
     assert row["pad_mass_kg"] == list(masses) and all(0.1 < m < 10.0 for m in masses)
+
+
+def test_the_rig_predicts_the_creep_of_the_plants_static_hold():
+    """Two routes to one creep: Baxter's squeezing hold in the plant, and the rig with the same
+    contact settings and pad mobilities (elliptic cone, impratio 1: the creep dwarfs the
+    release's transient)."""
+    setup = surface_setup("plant.mujoco.contact_impratio=1")
+    plant = MujocoPlant(setup)
+    seconds = 2.0
+    records = hold(plant, SqueezeHold(setup, 20.0), setup.grasp.weld_release_s + seconds)
+    slip = float(np.max(records[-1].extras["slip_position_m"]))
+    row = creep_study.scenario_creep(setup, squeeze_n=20.0, hold_s=seconds)
+    assert 1e-3 < slip and abs(slip - row["slip_m"]) < 0.05 * row["slip_m"], (slip, row["slip_m"])
 
 
 # --- the scenario keys -------------------------------------------------------------------------------

@@ -123,9 +123,9 @@ class MujocoPlantSettings:
                                   "welded to the object (weld_solref, weld_solimp), or the object "
                                   "welded to the world (a fixture the hands squeeze it on)",
                                   TEMPORARY_WELDS)
-    contact_cone: str = setting("elliptic", "", "friction cone; MuJoCo's default pyramidal cone "
-                                "creeps about 3 times faster (bimanual.study.creep_study)",
-                                CONTACT_CONES)
+    contact_cone: str = setting("elliptic", "", "friction cone; with MuJoCo's default pyramidal "
+                                "cone a held box creeps 2.6 times faster at impratio 1 "
+                                "(bimanual.study.creep_study)", CONTACT_CONES)
     contact_impratio: float = setting(100.0, "", "frictional-to-normal impedance ratio; soft "
                                       "friction creeps at a speed ~ 1/impratio (MuJoCo's default "
                                       "1; Menagerie's quadrupeds use 100)")

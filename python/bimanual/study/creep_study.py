@@ -21,9 +21,11 @@ meaningful next to that floor, so this module measures it on a rig of its own:
 ``creep_table()`` runs the rig for several contact settings (by default the four of
 ``COMBINATIONS``: pyramidal cone with impratio 1, elliptic with 1, 10, 100) and
 ``creep_markdown(rows)`` renders the table. ``scenario_creep(setup, squeeze_n)`` runs it with a
-scenario's own contact settings, mu, pads, box, gravity and plant step, each pad as heavy as the
-hand it stands for (the hand's mass along the squeeze axis at q0, ``hand_masses_along_e``), so that
-a controller's slip can be set against the creep of a static hold with the same parameters.
+scenario's own contact settings, mu, pads, box, gravity and plant step, each pad as mobile as in
+the plant (``pad_masses``), so that a controller's slip can be set against the creep of a static
+hold with the same parameters. On ``baxter_box`` with surface pads, a static hold of the MuJoCo
+plant (the contact-force controller plus a 20 N squeeze) slid 54.3, 21.1, 2.11 and 0.25 mm over
+7.5 s for the four default combinations; its rig slides 54.3, 21.0, 2.10 and 0.21 mm.
 """
 
 from __future__ import annotations
@@ -218,33 +220,25 @@ def creep_markdown(rows: Sequence[dict]) -> str:
 
 
 # --- a scenario's static hold --------------------------------------------------------------------
-def hand_masses_along_e(setup) -> tuple[float, float]:
-    """Each hand's mass along the squeeze axis e at q0 [kg]: 1 / (e^T J_i M^-1 J_i^T e), J_i hand
-    i's linear Jacobian (world-aligned), M the arms' mass matrix (the object not included): the
-    mobility a pad of hand i adds along its normal."""
-    from bimanual.systems import to_pinocchio
+def pad_masses(setup) -> tuple[float, float]:
+    """The mass MuJoCo's contact regulariser sees for each pad of ``setup``'s surface grasp [kg]:
+    1 / body_invweight0 (translational) of the plant's pad bodies (``MujocoPlant``).
 
-    system = setup.system
-    model = to_pinocchio(system)
-    data = model.createData()
-    q = np.asarray(setup.q0, dtype=float)
-    M = pin.crba(model, data, q)
-    M = np.triu(M) + np.triu(M, 1).T
-    pin.computeJointJacobians(model, data, q)
-    pin.framesForwardKinematics(model, data, q)
-    frames = [model.getFrameId(n) for n in (system.frame_a, system.frame_b)]
-    p = [data.oMf[f].translation for f in frames]
-    e = (p[1] - p[0]) / np.linalg.norm(p[1] - p[0])
-    out = []
-    for f in frames:
-        J = pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED)[:3]  # (3, nv)
-        out.append(float(1.0 / (e @ J @ np.linalg.solve(M, J.T) @ e)))
-    return out[0], out[1]
+    MuJoCo approximates diag(A) of a contact from constant per-body mobilities computed when the
+    model compiles, so the creep speed follows them and not the arms' configuration-dependent
+    mass along e (Baxter's hands: 1.52 kg against 0.71 kg along e at q0). A rig pad on a slide
+    has the mobility 1 / pad_mass."""
+    from bimanual.sim.mujoco_plant import MujocoPlant
+
+    surface = replace(setup, grasp=replace(setup.grasp, contact="surface"))
+    plant = MujocoPlant(surface, setup.plant, sticks=False)
+    w = plant.model.body_invweight0[plant._pad_bodies, 0]  # (2) [1/kg]
+    return float(1.0 / w[0]), float(1.0 / w[1])
 
 
 def scenario_rig(setup, squeeze_n: float, hold_s: float = 7.5) -> CreepRig:
     """The rig of a surface-grasp setup: its box (the side across the pads on the squeeze axis),
-    mass, mu, pads, gravity, plant step, and pads as heavy as the hands along e."""
+    mass, mu, pads, gravity and plant step, and pads as mobile as the plant's (``pad_masses``)."""
     g = setup.grasp
     if setup.object_size is None:
         raise InvalidArgumentError("setup: expected a box object (object_size) for the creep rig")
@@ -253,7 +247,7 @@ def scenario_rig(setup, squeeze_n: float, hold_s: float = 7.5) -> CreepRig:
     across = size.pop(pad_a.face_axis)
     return CreepRig(mass=float(setup.system.object.mass), size=(size[0], across, size[1]),
                     squeeze_n=float(squeeze_n), mu=g.mu, pad_half_size=tuple(g.pad_half_size),
-                    pad_thickness=g.pad_thickness, pad_mass=hand_masses_along_e(setup),
+                    pad_thickness=g.pad_thickness, pad_mass=pad_masses(setup),
                     gravity=float(np.linalg.norm(setup.system.gravity)),
                     settle_s=max(g.weld_release_s, 0.5), hold_s=float(hold_s),
                     step_s=float(setup.plant.step_s))
