@@ -1,8 +1,14 @@
 """How far MuJoCo's soft friction lets a squeezed box creep in a static hold (MuJoCo alone).
 
-MuJoCo's friction is a soft constraint: below the friction limit a contact still slides, at a speed
-that grows with the constraint's regulariser R = (1 - d) / d diag(A) (solimp's d, A the inverse
-mass the contact sees) and falls with ``impratio``. A controller's slip in a surface grasp is only
+MuJoCo's friction is a soft constraint: below the friction limit a contact still slides. In a
+steady creep the friction rows' reference acceleration -b v balances R f, so the speed is about
+
+    v = R f / b,   R = (1 - d) / d * diag(A) / impratio,   b = 2 / (dmax * solref[0])
+
+per contact point (f its friction force, d solimp's impedance at the penetration, diag(A) MuJoCo's
+estimate of the inverse mass the contact sees: 1/m_pad + 1/m_box here); the pyramidal cone mixes
+normal and friction rows and creeps faster. Halving solref[0] halves the creep; solimp d = 0.99
+instead of about 0.9 divides it by about 10. A controller's slip in a surface grasp is only
 meaningful next to that floor, so this module measures it on a rig of its own:
 
 - a box of mass ``mass`` and sides ``size`` (squeezed along y) between two pads, boxes of the
