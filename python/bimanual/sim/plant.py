@@ -12,7 +12,9 @@ Forces are per contact (``contact_names``), each a k-vector in the task space of
 (planar (f_x, f_y, m_z), spatial (f, m)): the force and moment that the object applies on the
 hand, world-aligned at the grasp point, linear part first — the controller's frame and sign.
 Later additions (sensor readings, slip, external disturbances, a floating base) go into
-``PeriodRecord.extras`` and ``PlantState.extras`` without changing the loop.
+``PeriodRecord.extras`` and ``PlantState.extras`` without changing the loop: the MuJoCo plant's
+surface grasps put each pad's wrench, normal force and slip there, and ``dropped``, which ends the
+run (``bimanual.sim.mujoco_plant``).
 """
 
 from __future__ import annotations
