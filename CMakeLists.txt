@@ -23,6 +23,16 @@ include(cmake/FindCmeelPrefixes.cmake)
 set(Boost_NO_WARN_NEW_VERSIONS ON)  # Boost 1.90 of the wheels is newer than CMake's FindBoost
 find_package(Eigen3 REQUIRED)
 find_package(pinocchio 4.1 REQUIRED)
+# eiquadprog (PyPI `eiquadprog`, a cmeel wheel with its headers, libeiquadprog.so and CMake config)
+# solves the small QP of the limits, src/small_qp.cpp; no public header includes it.
+find_package(eiquadprog 1.3 CONFIG QUIET)
+if(NOT eiquadprog_FOUND)
+  message(FATAL_ERROR
+    "bimanual: eiquadprog >= 1.3 was not found; the core needs it for the QP of the limits "
+    "(src/small_qp.cpp). Install its wheel into the Python that CMake uses "
+    "(`python -m pip install eiquadprog==1.3.2`; `pip install .` does it from "
+    "pyproject.toml), or add its prefix to CMAKE_PREFIX_PATH.")
+endif()
 
 # --- the core library ------------------------------------------------------------------------------
 set(BIMANUAL_SOURCES
@@ -44,6 +54,7 @@ set(BIMANUAL_SOURCES
   src/force_decomposition.cpp
   src/object_task.cpp
   src/structured_route.cpp
+  src/small_qp.cpp
   src/controller.cpp
   src/time_delay_estimation.cpp
   src/paper_planar_system.cpp
@@ -63,7 +74,7 @@ target_include_directories(bimanual PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:include>)
 target_link_libraries(bimanual PUBLIC Eigen3::Eigen pinocchio::pinocchio_default
-                                PRIVATE pinocchio::pinocchio_parsers)
+                                PRIVATE pinocchio::pinocchio_parsers eiquadprog::eiquadprog)
 target_compile_options(bimanual PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra -Wno-unused-parameter>)
 
 # --- tests and examples ----------------------------------------------------------------------------

@@ -76,6 +76,14 @@ bimanual_add_test(test_validation)          # physical validity, corrupted archi
 bimanual_add_test(test_status)              # tryStep: status, report, monotone rank test
 bimanual_add_test(test_structured_route)    # the k x k route against the paper's route
 
+# The pieces of the limits. Each counts heap allocations too, so each links the allocation
+# counter (which replaces malloc & co. in its executable).
+bimanual_add_test(test_small_qp)            # KKT of SmallQp, infeasibility, residual check
+foreach(_bimanual_counted test_small_qp)
+  target_sources(${_bimanual_counted} PRIVATE alloc_counter.cpp)
+  target_compile_options(${_bimanual_counted} PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-fno-builtin>)
+endforeach()
+
 # Real-time: no heap allocation in a control step. Own executable: it replaces malloc & co.
 bimanual_add_test(test_allocations)
 target_sources(test_allocations PRIVATE alloc_counter.cpp)
