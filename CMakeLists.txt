@@ -54,6 +54,7 @@ set(BIMANUAL_SOURCES
   src/force_decomposition.cpp
   src/object_task.cpp
   src/structured_route.cpp
+  src/contact_limits.cpp
   src/small_qp.cpp
   src/controller.cpp
   src/time_delay_estimation.cpp
