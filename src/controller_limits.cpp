@@ -86,20 +86,25 @@ namespace {
 
 /// (k, k) map of the world wrench on the object at grasp point i to the pad frame of grasp i:
 /// pad a has the axes (e1, e2, e), pad b (e1, -e2, -e) (world: R_o times the object's axes).
+/// The moment is taken about the pad's face centre, `offset` along the normal n from the grasp
+/// point: m_c = m - offset n x f.
 void padFrame(TaskSpace space, const InternalForceFrame& f, const Eigen::Matrix3d& R_o, bool b,
-              Eigen::Ref<Eigen::MatrixXd> P) {
+              double offset, Eigen::Ref<Eigen::MatrixXd> P) {
   const double sign = b ? -1.0 : 1.0;
   const Eigen::Vector3d e = sign * (R_o * f.e), e1 = R_o * f.e1, e2 = sign * (R_o * f.e2);
   P.setZero();
   if (space == TaskSpace::Planar) {  // (f_t, f_n, m): tangent e1, normal +-e
     P(0, 0) = e1.x(), P(0, 1) = e1.y();
     P(1, 0) = e.x(), P(1, 1) = e.y();
+    P(2, 0) = offset * e.y(), P(2, 1) = -offset * e.x();
     P(2, 2) = 1.0;
     return;
   }
-  Eigen::Matrix3d R;
+  Eigen::Matrix3d R, n_cross;
   R.col(0) = e1, R.col(1) = e2, R.col(2) = e;
+  n_cross << 0, -e.z(), e.y(), e.z(), 0, -e.x(), -e.y(), e.x(), 0;
   P.topLeftCorner<3, 3>() = R.transpose();
+  P.bottomLeftCorner<3, 3>().noalias() = -offset * R.transpose() * n_cross;
   P.bottomRightCorner<3, 3>() = R.transpose();
 }
 
@@ -155,11 +160,11 @@ bool Controller::limitStage(StepReport& r) {
   rep.setpoint_dropped = false;
   const TaskSpace space = system_->taskSpace();
   if (L.n_a > 0) {
-    padFrame(space, if_frame_, ws_.grasp.R_o, false, L.P_a);
+    padFrame(space, if_frame_, ws_.grasp.R_o, false, settings_.limits.contact_a.offset, L.P_a);
     L.AP_a.noalias() = L.A_a * L.P_a;
   }
   if (L.n_b > 0) {
-    padFrame(space, if_frame_, ws_.grasp.R_o, true, L.P_b);
+    padFrame(space, if_frame_, ws_.grasp.R_o, true, settings_.limits.contact_b.offset, L.P_b);
     L.AP_b.noalias() = L.A_b * L.P_b;
   }
   const double tol = settings_.limits.feasibility_tolerance;

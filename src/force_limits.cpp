@@ -51,8 +51,13 @@ void validateLimitSettings(const LimitSettings& s, int nu, TaskSpace space) {
       if (s.tau_max[i] == -HUGE_VAL)
         throw InvalidArgument("tau_max: expected numbers above -inf, got -inf at index " +
                               std::to_string(i));
-  if (s.contact_a.model == ContactModel::Surface) s.contact_a.surface.validate("contact_a");
-  if (s.contact_b.model == ContactModel::Surface) s.contact_b.surface.validate("contact_b");
+  for (const auto& [c, name] : {std::pair{&s.contact_a, "contact_a"}, std::pair{&s.contact_b, "contact_b"}}) {
+    if (c->model != ContactModel::Surface) continue;
+    c->surface.validate(name);
+    if (!(std::isfinite(c->offset) && std::abs(c->offset) <= kInputBound))
+      throw InvalidArgument(std::string(name) + ".offset: expected a finite distance [m], got " +
+                            fmt(c->offset));
+  }
   if (!(s.feasibility_tolerance > 0 && s.feasibility_tolerance <= 1e-3))
     throw InvalidArgument("feasibility_tolerance: expected a number in (0, 1e-3], got " +
                           fmt(s.feasibility_tolerance));

@@ -48,6 +48,10 @@ enum class ContactModel {
 struct GraspContact {
   ContactModel model = ContactModel::Rigid;
   SurfaceContact surface;  ///< used when model == Surface
+  /// Distance from the grasp point to the centre of the pad's contact face along the pad's
+  /// normal [m]: the contact wrench cone applies to the wrench about that centre, the moment
+  /// about the grasp point shifted by offset n x f.
+  double offset = 0.0;
 };
 
 struct LimitSettings {

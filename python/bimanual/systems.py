@@ -220,3 +220,20 @@ def to_pinocchio(system: SystemModel):
     model = pinocchio.Model()
     model.loadFromString(system.serialized_robot())
     return model
+
+
+def effort_limits(system) -> np.ndarray:
+    """The robot's joint effort limits from its model (the URDF's ``<limit effort>``), one per
+    actuator; needs S = I. A joint without an effort limit (0 in the model) is an error naming it."""
+    S = np.asarray(system.actuation)
+    if S.shape[0] != S.shape[1] or not np.array_equal(S, np.eye(S.shape[0])):
+        raise InvalidArgumentError("torque_limits: 'urdf' needs one actuator per joint (S = I), "
+                                   f"got S of shape {S.shape}")
+    model = to_pinocchio(system)
+    upper = np.asarray(model.upperEffortLimit, dtype=float)
+    names = [model.names[j] for j in range(1, model.njoints) for _ in range(model.joints[j].nv)]
+    missing = [n for n, u in zip(names, upper) if not (u > 0 and np.isfinite(u))]
+    if missing:
+        raise InvalidArgumentError("torque_limits: 'urdf' needs an effort limit > 0 on every joint, "
+                                   f"the model has none on {', '.join(missing)}")
+    return upper

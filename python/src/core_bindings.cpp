@@ -667,43 +667,52 @@ NB_MODULE(_core, m) {
           });
 
   // --- limits ------------------------------------------------------------------------------------
-  nb::class_<SurfaceContact>(m, "SurfaceContact",
-                             "A flat rectangular pad with friction holding the object (linear "
-                             "friction pyramids, the contact wrench cone of Caron et al. 2015) and "
-                             "bounds on its normal force; SI units.")
+  nb::class_<GraspContact>(m, "SurfaceContact",
+                           "A flat rectangular pad with friction holding the object (linear "
+                           "friction pyramids, the contact wrench cone of Caron et al. 2015) and "
+                           "bounds on its normal force; SI units. None in its place: a rigid "
+                           "grasp.")
       .def(
           "__init__",
-          [](SurfaceContact* self, ArrayLike mu, ArrayLike half_x, ArrayLike half_y,
-             ArrayLike f_min, ArrayLike f_max) {
-            SurfaceContact c;
-            c.mu = numberArg(mu, "mu");
-            c.half_x = numberArg(half_x, "half_x");
-            c.half_y = numberArg(half_y, "half_y");
-            c.f_min = numberArg(f_min, "f_min");
-            c.f_max = numberArg(f_max, "f_max");
-            c.validate("contact");
-            new (self) SurfaceContact(c);
+          [](GraspContact* self, ArrayLike mu, ArrayLike half_x, ArrayLike half_y,
+             ArrayLike f_min, ArrayLike f_max, ArrayLike offset) {
+            GraspContact c;
+            c.model = ContactModel::Surface;
+            c.surface.mu = numberArg(mu, "mu");
+            c.surface.half_x = numberArg(half_x, "half_x");
+            c.surface.half_y = numberArg(half_y, "half_y");
+            c.surface.f_min = numberArg(f_min, "f_min");
+            c.surface.f_max = numberArg(f_max, "f_max");
+            c.offset = numberArg(offset, "offset");
+            c.surface.validate("contact");
+            if (!(std::isfinite(c.offset) && std::abs(c.offset) <= kInputBound))
+              throw InvalidArgument("offset: expected a finite distance [m], got " +
+                                    detail::fmt(c.offset));
+            new (self) GraspContact(c);
           },
           nb::kw_only(), "mu"_a = 0.6, "half_x"_a = 0.02, "half_y"_a = 0.02, "f_min"_a = 0.0,
-          "f_max"_a = HUGE_VAL,
+          "f_max"_a = HUGE_VAL, "offset"_a = 0.0,
           "mu: friction coefficient; half_x, half_y: half sizes of the pad [m] along its x "
           "(e1) and y (e2) axes; f_min, f_max: bounds on the normal force [N] (f_max = inf: "
-          "none).")
-      .def_ro("mu", &SurfaceContact::mu)
-      .def_ro("half_x", &SurfaceContact::half_x)
-      .def_ro("half_y", &SurfaceContact::half_y)
-      .def_ro("f_min", &SurfaceContact::f_min)
-      .def_ro("f_max", &SurfaceContact::f_max)
-      .def("__repr__", [](const SurfaceContact& c) {
+          "none); offset: from the grasp point to the pad's contact face along its normal [m].")
+      .def_prop_ro("mu", [](const GraspContact& c) { return c.surface.mu; })
+      .def_prop_ro("half_x", [](const GraspContact& c) { return c.surface.half_x; })
+      .def_prop_ro("half_y", [](const GraspContact& c) { return c.surface.half_y; })
+      .def_prop_ro("f_min", [](const GraspContact& c) { return c.surface.f_min; })
+      .def_prop_ro("f_max", [](const GraspContact& c) { return c.surface.f_max; })
+      .def_prop_ro("offset", [](const GraspContact& c) { return c.offset; })
+      .def("__repr__", [](const GraspContact& g) {
+        const SurfaceContact& c = g.surface;
         return "SurfaceContact(mu=" + detail::fmt(c.mu) + ", half_x=" + detail::fmt(c.half_x) +
                ", half_y=" + detail::fmt(c.half_y) + ", f_min=" + detail::fmt(c.f_min) +
-               ", f_max=" + detail::fmt(c.f_max) + ")";
+               ", f_max=" + detail::fmt(c.f_max) + ", offset=" + detail::fmt(g.offset) + ")";
       });
   m.def(
       "surface_contact_inequalities",
-      [](nb::handle space_in, const SurfaceContact& c) {
+      [](nb::handle space_in, const GraspContact& g) {
         const TaskSpace space = enumArg<TaskSpace>(space_in, "task_space",
                                                    "a TaskSpace (PLANAR or SPATIAL)");
+        const SurfaceContact& c = g.surface;
         const int rows = surfaceContactRowCount(space, c);
         Eigen::MatrixXd A(rows, taskDimension(space));
         Vec b(rows);
@@ -810,9 +819,8 @@ NB_MODULE(_core, m) {
                  {std::tuple{contact_a, &s.limits.contact_a, "contact_a"},
                   std::tuple{contact_b, &s.limits.contact_b, "contact_b"}}) {
               if (h.is_none()) continue;  // rigid
-              contact->model = ContactModel::Surface;
-              contact->surface =
-                  objectArg<SurfaceContact>(h, name, "a bimanual.SurfaceContact or None (rigid)");
+              *contact =
+                  objectArg<GraspContact>(h, name, "a bimanual.SurfaceContact or None (rigid)");
             }
             s.limits.relax = relax;
             new (self) Controller(system, s);

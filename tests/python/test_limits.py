@@ -27,8 +27,9 @@ def at_rest(system):
     return q, np.zeros(system.nv), pose, np.zeros(k), np.zeros(k)
 
 
-def pad(mu=0.6, f_min=1.0, f_max=np.inf):
-    return bimanual.SurfaceContact(mu=mu, half_x=0.03, half_y=0.03, f_min=f_min, f_max=f_max)
+def pad(mu=0.6, f_min=1.0, f_max=np.inf, offset=0.0):
+    return bimanual.SurfaceContact(mu=mu, half_x=0.03, half_y=0.03, f_min=f_min, f_max=f_max,
+                                   offset=offset)
 
 
 def pad_rows(ctrl, contact, hand):
@@ -39,8 +40,11 @@ def pad_rows(ctrl, contact, hand):
     R_o = ctrl.terms()["R_o"]
     sign = 1.0 if hand == 0 else -1.0
     R = np.column_stack([R_o @ f["e1"], sign * (R_o @ f["e2"]), sign * (R_o @ f["e"])])
+    n = R[:, 2]
+    n_cross = np.array([[0, -n[2], n[1]], [n[2], 0, -n[0]], [-n[1], n[0], 0]])
     P = np.zeros((6, 6))
     P[:3, :3] = P[3:, 3:] = R.T
+    P[3:, :3] = -contact.offset * R.T @ n_cross  # the moment about the face centre
     return -A @ P, b  # the pad's wrench on the object is -lambda_i
 
 
@@ -138,7 +142,7 @@ def test_constrained_by_torque_limits_equals_the_full_qp():
 def test_friction_cones_and_torque_limits_equal_the_full_qp():
     system = baxter_system(mass=2.0)
     args = at_rest(system)
-    contact = pad(mu=0.6, f_min=5.0)
+    contact = pad(mu=0.6, f_min=5.0, offset=0.012)
     ctrl = bimanual.Controller(system, torque_limits=EFFORT, contact_a=contact, contact_b=contact)
     assert ctrl.try_step(*args) == Status.CONSTRAINED
     for hand in (0, 1):

@@ -137,6 +137,30 @@ def grasp_metrics(log: Log) -> dict:
             "normal_force_min_n": np.min(normal, axis=0).tolist()}
 
 
+LIMIT_STATUSES = ("analytic", "constrained", "relaxed", "infeasible")
+
+
+def limit_metrics(log: Log) -> dict:
+    """The full-model controller's limits (``bimanual.sim.run``): ``status_counts`` (control
+    steps per status: analytic, constrained, relaxed, infeasible), ``torque_limit_ratio_max``
+    (the largest |tau_i| / limit_i of the commanded torque over the run, against the robot's
+    effort limits whether the controller enforces them or not; None without effort limits), and
+    the squeeze the controller commanded (``squeeze_min_n``, ``squeeze_max_n``). {} for a
+    controller that reports none of this (model-free)."""
+    ex = log.extras
+    if "limit_status" not in ex:
+        return {}
+    statuses = list(ex["limit_status"])
+    out = {"status_counts": {name: statuses.count(name) for name in LIMIT_STATUSES}}
+    ratios = ex.get("torque_ratio")
+    out["torque_limit_ratio_max"] = float(np.max(ratios)) if ratios else None
+    z = ex.get("internal_forces")
+    if z:
+        squeeze = np.asarray(z)[:, 0]
+        out["squeeze_min_n"], out["squeeze_max_n"] = float(squeeze.min()), float(squeeze.max())
+    return out
+
+
 def run_summary(log: Log) -> dict:
     """The ``run`` record of a scenario's summary.json."""
     out = {
@@ -166,4 +190,5 @@ def run_summary(log: Log) -> dict:
     end = prediction_metrics(log, log.lambda_end, log.valid)
     out["end_of_hold"] = {k: end[k] for k in keys}
     out.update(grasp_metrics(log))
+    out.update(limit_metrics(log))
     return out

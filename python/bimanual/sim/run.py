@@ -22,11 +22,14 @@ from bimanual._core import (
     CostKind,
     InvalidArgumentError,
     ModelFreeController,
+    Status,
+    SurfaceContact,
     grasp_matrix,
     rough_object_midway,
 )
 from bimanual.sim.log import Log
 from bimanual.sim.metrics import split_one
+from bimanual.sim.pads import pad_frames
 from bimanual.sim.plant import (
     MAX_LOG_BYTES,
     MAX_PLANT_STEPS,
@@ -41,7 +44,7 @@ from bimanual.sim.setup import Setup
 from bimanual.sim.settings import PlantSettings
 from bimanual.sim.spatial import planar_pose, pose_error
 from bimanual.sim.trajectory import rigid_offset
-from bimanual.systems import copy_system
+from bimanual.systems import copy_system, effort_limits
 
 
 def make_plant(setup: Setup, settings: PlantSettings | None = None) -> Plant:
@@ -60,20 +63,68 @@ def make_plant(setup: Setup, settings: PlantSettings | None = None) -> Plant:
     raise InvalidArgumentError(f"plant: expected 'pinocchio' or 'mujoco', got {settings.type!r}")
 
 
+def controller_torque_limits(setup: Setup):
+    """(the robot's effort limits or None, the controller's torque limits or None) from
+    ``[controller] torque_limits``: "none", "urdf" or a list, one bound per joint."""
+    try:
+        effort = effort_limits(setup.system)
+    except InvalidArgumentError:
+        effort = None  # no effort in the model (e.g. the planar arms): no ratio to report
+    lim = setup.controller.torque_limits
+    if lim == "none":
+        return effort, None
+    if lim == "urdf":
+        if effort is None:
+            effort_limits(setup.system)  # raises, naming what is missing
+        return effort, effort
+    bounds = np.asarray(lim, dtype=float)
+    if bounds.shape != (setup.system.nu,):
+        raise InvalidArgumentError(f"controller.torque_limits: expected 'none', 'urdf' or a list of "
+                                   f"{setup.system.nu} bounds (one per joint), got {len(bounds)}")
+    return bounds, bounds
+
+
+def surface_contacts(setup: Setup) -> tuple:
+    """The controller's model of each pad from ``[grasp]``: friction mu, the pad's half sizes and
+    normal-force bounds, at the face of the object it presses (bimanual.sim.pads: the face lies
+    ``face_distance`` from the grasp point along the pad's normal)."""
+    g = setup.grasp
+    return tuple(SurfaceContact(mu=g.mu, half_x=g.pad_half_size[0], half_y=g.pad_half_size[1],
+                                f_min=g.f_min, f_max=g.f_max, offset=pad.face_distance)
+                 for pad in pad_frames(setup, g.pad_half_size))
+
+
 class _FullModel:
     """[Shahbazi] eqs. (8)-(16), (21) with the true object: ``bimanual.Controller``."""
 
     def __init__(self, setup: Setup):
         c = setup.controller
         cost = CostKind.TORQUE if c.cost == "torque" else CostKind.CONTACT_FORCE
+        self.effort, limits = controller_torque_limits(setup)
+        pads = surface_contacts(setup) if setup.grasp.friction_cones else (None, None)
         self.ctrl = Controller(setup.system, cost=cost, kp=c.kp, kd=c.kd, posture_kp=c.posture_kp,
-                               posture_kd=c.posture_kd, q_posture=np.asarray(setup.q0))
+                               posture_kd=c.posture_kd, q_posture=np.asarray(setup.q0),
+                               squeeze_des=list(c.squeeze_des) or None, torque_limits=limits,
+                               contact_a=pads[0], contact_b=pads[1])
         self.k = setup.k
         self.valid = True
+        self.stop_reason = ""
+        self.extras = {}
 
     def step(self, s: PlantState, ref: tuple, _prev: PeriodRecord | None) -> np.ndarray:
-        tau = np.array(self.ctrl.step(s.q, s.v, *ref))
+        status = self.ctrl.try_step(s.q, s.v, *ref)
         c, k = self.ctrl, self.k
+        if status == Status.INFEASIBLE:  # no torque within the limits: stop, say where
+            self.stop_reason = f"infeasible: {c.last_report.describe()}"
+            self.extras = {"limit_status": "infeasible"}
+            return np.zeros(c.system.nu)
+        if status not in (Status.OK, Status.CONSTRAINED, Status.RELAXED):
+            c.step(s.q, s.v, *ref)  # raises the failed check's exception
+        tau = np.array(c.tau)
+        self.extras = {"limit_status": c.limit_report["status"] or "analytic",
+                       "internal_forces": np.array(c.internal_forces)}
+        if self.effort is not None:  # the commanded torque against the robot's limits
+            self.extras["torque_ratio"] = float(np.max(np.abs(tau) / self.effort))
         self.lambda_hat = np.array(c.lambda_c).reshape(-1, k)
         self.lambda_m = np.array(c.lambda_m).reshape(-1, k)
         self.lambda_s = np.array(c.lambda_s).reshape(-1, k)
@@ -211,6 +262,12 @@ def run(setup: Setup, plant: Plant | None = None, horizon_s: float | None = None
         ref = setup.reference.sample(t)
         T_des = planar_pose(ref[0]) if planar else ref[0]
         tau = ctrl.step(s, ref, record)
+        for key, value in getattr(ctrl, "extras", {}).items():  # the controller's status, z
+            log.extras.setdefault(key, []).append(value)
+        if getattr(ctrl, "stop_reason", ""):
+            log.truncate(i)
+            log.stopped = f"{ctrl.stop_reason} (t = {t:.4g} s)"
+            break
         T_a, T_b = (np.asarray(T) for T in system.hand_poses(s.q))
         p_o = s.T_o[:3, 3]
         G_o = np.asarray(grasp_matrix(system.task_space, p_o - T_a[:3, 3], p_o - T_b[:3, 3]))  # (2k, k)

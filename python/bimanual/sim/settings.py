@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 
 def setting(default, unit: str = "", doc: str = "", choices: tuple | None = None,
-            allow_inf: bool = False, **kw):
+            allow_inf: bool = False, scalar_ok: bool = False, or_numbers: bool = False, **kw):
     """A dataclass field carrying its unit, its meaning and, for strings and integers, the valid
     choices; ``allow_inf``: a number that may be +inf (TOML's ``inf``: no bound)."""
     meta = {"unit": unit, "doc": doc}
@@ -20,6 +20,10 @@ def setting(default, unit: str = "", doc: str = "", choices: tuple | None = None
         meta["choices"] = tuple(choices)
     if allow_inf:
         meta["allow_inf"] = True
+    if scalar_ok:  # a list of numbers that may be written as one number
+        meta["scalar_ok"] = True
+    if or_numbers:  # a string choice or a list of positive numbers (inf allowed)
+        meta["or_numbers"] = True
     if isinstance(default, (list, dict, set)):
         return field(default_factory=lambda: type(default)(default), metadata=meta, **kw)
     return field(default=default, metadata=meta, **kw)
@@ -66,6 +70,13 @@ class ControllerSettings:
     posture_kp: float = setting(0.0, "1/s^2",
                                 "null-space posture towards the initial configuration (full model)")
     posture_kd: float = setting(0.0, "1/s", "null-space posture damping (full model)")
+    squeeze_des: tuple[float, ...] = setting(
+        (), "N, N m", "internal-force setpoint (full model): the squeeze along the line between "
+        "the grasp points, > 0 pressing; a list sets the leading internal-force coordinates "
+        "(squeeze, twist, bend_a1, bend_a2, bend_b1, bend_b2); empty: none", scalar_ok=True)
+    torque_limits: str = setting(
+        "none", "N m", "joint torque limits (full model): none, urdf (the URDF's effort), or a "
+        "list |tau_i| <= bound_i, one per joint", ("none", "urdf"), or_numbers=True)
     model_free: ModelFreeSettings = setting(ModelFreeSettings(), "", "used when type = model_free")
 
 

@@ -157,6 +157,8 @@ def expected(hint, domain=None, default=None, meta=None, where: tuple = ()) -> s
         return meta["expected"]
     hint = unoptional(hint)
     if meta and meta.get("choices"):
+        if meta.get("or_numbers"):
+            return f"one of {list(meta['choices'])} or a list of numbers > 0"
         return f"one of {list(meta['choices'])}"
     if hint is bool:
         return "true or false"
@@ -219,6 +221,11 @@ def _convert(hint, value, domain, default, meta):
         return int(value) if hint is int else x
     if hint is str:
         choices = (meta or {}).get("choices")
+        if (meta or {}).get("or_numbers") and isinstance(value, list):  # e.g. torque limits
+            numbers = tuple(_convert(float, v, POSITIVE, None, {"allow_inf": True}) for v in value)
+            if not numbers:
+                raise _Mismatch
+            return numbers
         if not isinstance(value, str) or (choices and value not in choices):
             raise _Mismatch
         return value
@@ -227,6 +234,9 @@ def _convert(hint, value, domain, default, meta):
             raise _Mismatch
         return {str(k): _convert(float, v, domain, None, None) for k, v in value.items()}
     parts, variadic = tuple_parts(hint, default)
+    if variadic and (meta or {}).get("scalar_ok") and isinstance(value, (int, float)) \
+            and not isinstance(value, bool):
+        value = [value]  # one number for a list of numbers, e.g. squeeze_des = 20.0
     if not isinstance(value, list) or (not variadic and len(value) != len(parts)):
         raise _Mismatch
     types = parts * len(value) if variadic else parts
