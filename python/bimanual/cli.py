@@ -89,7 +89,9 @@ def _add_simulate_parser(sub) -> None:
                    help="test mode: the scenario's short horizon, small animation, no study")
     p.add_argument("--horizon", type=float, default=None, help="simulated time [s]")
     p.add_argument("--no-study", action="store_true",
-                   help="skip the MuJoCo weld-stiffness / time-step agreement study")
+                   help="skip the studies beside the run: MuJoCo's weld-stiffness / time-step "
+                        "agreement (rigid grasps), the runs without limits or friction cones, the "
+                        "creep of a static hold, the static mass analysis")
     p.add_argument("--no-video", action="store_true", help="skip the animation")
     p.set_defaults(func=_simulate)
 
@@ -132,8 +134,15 @@ def _simulate(args: argparse.Namespace) -> int:
                "overrides": overrides, "unused_tables": facts["unused_tables"],
                "short": bool(args.short), "horizon_s": setup.horizon_s,
                "run": metrics.run_summary(log)}
+    if not args.no_study:
+        from bimanual.study.limits_study import limits_studies
+
+        studies = limits_studies(args.scenario, overrides, setup, summary, short=args.short)
+        if studies:
+            summary["limits_studies"] = studies
     horizon = min(setup.horizon_s, 2.0)
     if setup.plant.type == "mujoco" and not args.short and not args.no_study \
+            and setup.grasp.contact == "rigid" \
             and horizon > metrics.SETTLE_S + 1.0 / setup.controller.rate_hz:
         grid = weld_study.grid(setup.controller.rate_hz)
         with tqdm(total=len(grid), desc="weld stiffness / step study", unit="run") as bar:

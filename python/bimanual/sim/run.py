@@ -89,7 +89,10 @@ def surface_contacts(setup: Setup) -> tuple:
     normal-force bounds, at the face of the object it presses (bimanual.sim.pads: the face lies
     ``face_distance`` from the grasp point along the pad's normal)."""
     g = setup.grasp
-    return tuple(SurfaceContact(mu=g.mu, half_x=g.pad_half_size[0], half_y=g.pad_half_size[1],
+    # the linear pyramid |f_t1|, |f_t2| <= mu' f_n inscribed in the Coulomb cone |f_t| <= mu f_n
+    # (mu' = mu / sqrt 2): a force it allows does not slide on a round cone (MuJoCo's elliptic)
+    mu = g.mu / np.sqrt(2.0)
+    return tuple(SurfaceContact(mu=mu, half_x=g.pad_half_size[0], half_y=g.pad_half_size[1],
                                 f_min=g.f_min, f_max=g.f_max, offset=pad.face_distance)
                  for pad in pad_frames(setup, g.pad_half_size))
 
