@@ -614,6 +614,138 @@ struct ProxsuiteMethod : Method {
 };
 #endif
 
+/// The controller with torque limits (force_limits.hpp), torque cost: bounds far from the
+/// solution (limits_slack_cpp: the analytic step plus the check of the limits), or just below
+/// the largest |tau_i| the controller without limits asks over the workload's states
+/// (limits_binding_cpp, bindingBounds: a bound binds, the QP over the k internal forces). The
+/// statuses it reached are in its extras.
+struct LimitsMethod : Method {
+  LimitsMethod(const Workload& w, const VectorXd& bound, bool binding)
+      : controller(*w.system, limitSettings(w, bound)) {
+    row.method = binding ? "limits_binding_cpp" : "limits_slack_cpp";
+    row.cost = Cost::Torque;
+    row.note = binding ? "Controller::step with |tau_i| <= f max_states |tau_i| of the "
+                         "controller without limits, f (bound_fraction_of_largest) the smallest "
+                         "of 0.97, 0.98, 0.99, 0.995, 0.999 (else 1) that leaves every state feasible (a bound "
+                         "binds: the QP over z, eiquadprog)"
+                       : "Controller::step with torque limits that never bind (the analytic "
+                         "step plus the check of the limits)";
+  }
+  static ControllerSettings limitSettings(const Workload& w, const VectorXd& bound) {
+    ControllerSettings s = settingsFor(w, Cost::Torque);
+    s.limits.tau_max = bound;
+    s.limits.tau_min = -bound;
+    return s;
+  }
+  const VectorXd& step(const State& st, Clock::time_point& split) override {
+    controller.computeRobotTerms(st.q, st.v);
+    split = Clock::now();
+    controller.stepFromRobotTerms(st.reference);
+    const Status status = controller.lastReport().status;
+    ++steps;
+    if (status == Status::Constrained) ++constrained;
+    if (status == Status::Relaxed) ++relaxed;
+    qp_iterations += controller.limitReport().qp_iterations;
+    return controller.tau();
+  }
+  void finish() override {
+    const double n = steps ? double(steps) : 1.0;
+    row.extra["constrained_fraction"] = constrained / n;
+    row.extra["relaxed_fraction"] = relaxed / n;
+    row.extra["qp_iterations_per_step"] = qp_iterations / n;
+  }
+  Controller controller;
+  long steps = 0, constrained = 0, relaxed = 0, qp_iterations = 0;
+};
+
+/// The largest |tau_i| over the workload's states of the controller without limits.
+VectorXd largestTorques(const Workload& w) {
+  Controller c(*w.system, settingsFor(w, Cost::Torque));
+  VectorXd m = VectorXd::Zero(w.system->nu());
+  for (const State& st : w.states) m = m.cwiseMax(c.step(st.q, st.v, st.reference).cwiseAbs());
+  return m;
+}
+
+/// Bounds that bind on some states and leave every state feasible at its a_des (so that the QP
+/// over (a, tau, lambda) with a = a_des has a solution to compare with): the smallest fraction
+/// f in {0.97, 0.98, 0.99, 0.995, 0.999} (else 1) of the largest |tau_i| at which no state needs the relaxation.
+VectorXd bindingBounds(const Workload& w, const VectorXd& largest) {
+  for (double f : {0.97, 0.98, 0.99, 0.995, 0.999}) {
+    const VectorXd bound = f * largest;
+    ControllerSettings s = LimitsMethod::limitSettings(w, bound);
+    s.limits.relax = false;
+    Controller c(*w.system, s);
+    bool feasible = true;
+    for (const State& st : w.states)
+      if (c.tryStep(st.q, st.v, st.reference) == Status::Infeasible) {
+        feasible = false;
+        break;
+      }
+    if (feasible) return bound;
+  }
+  return largest;  // the unlimited solution itself meets it everywhere
+}
+
+#ifdef BIMANUAL_BENCH_HAVE_PROXSUITE
+/// The (a, tau, lambda) QP with the same torque bounds as limits_binding_cpp, ProxSuite's dense
+/// solver warm-started from the previous step: what a QP controller solves for the same limits.
+struct ProxsuiteLimitsMethod : Method {
+  ProxsuiteLimitsMethod(const Workload& w, const VectorXd& bound)
+      : s(*w.system), settings(settingsFor(w, Cost::Torque)), terms(s),
+        qp(s, Cost::Torque, false, MatrixXd::Identity(s.nu(), s.nu()), VectorXd::Zero(s.nu()),
+           MatrixXd::Identity(2 * s.k(), 2 * s.k())),
+        C(MatrixXd::Zero(s.nu(), qp.n_x)), l(-bound), u(bound),
+        solver(qp.n_x, qp.n_eq, s.nu()), tau(s.nu()) {
+    namespace pq = proxsuite::proxqp;
+    row.method = "proxsuite_limits_cpp";
+    row.cost = Cost::Torque;
+    C.middleCols(qp.off_tau, s.nu()).setIdentity();
+    solver.settings.eps_abs = 1e-10;
+    solver.settings.eps_rel = 0.0;
+    solver.settings.verbose = false;
+    solver.settings.initial_guess = pq::InitialGuessStatus::WARM_START_WITH_PREVIOUS_RESULT;
+  }
+  const VectorXd& step(const State& st, Clock::time_point& split) override {
+    computeQpTerms(s, st, settings.gains, settings.rank_tolerance, terms, split);
+    qp.update(terms);
+    if (!initialized) {
+      solver.init(qp.H, qp.g, qp.A, qp.b, C, l, u);
+      initialized = true;
+    } else {
+      solver.update(qp.H, qp.g, qp.A, qp.b, C, l, u);
+    }
+    solver.solve();
+    if (solver.results.info.status != proxsuite::proxqp::QPSolverOutput::PROXQP_SOLVED)
+      ++not_solved;
+    iterations += solver.results.info.iter;
+    ++solves;
+    tau = solver.results.x.segment(qp.off_tau, qp.nu);
+    return tau;
+  }
+  void finish() override {
+    const double mean_iter = solves ? double(iterations) / solves : 0.0;
+    std::ostringstream note;
+    note << "ProxSuite " << PROXSUITE_VERSION << " dense QP in (a, tau, lambda) with the torque "
+         << "bounds of limits_binding_cpp: " << qp.n_x << " variables, " << qp.n_eq
+         << " equalities, " << C.rows() << " inequalities; warm start; mean " << mean_iter
+         << " iterations";
+    row.note = note.str();
+    row.extra["mean_iterations"] = mean_iter;
+    row.extra["not_solved"] = double(not_solved);
+  }
+  const SystemModel& s;
+  ControllerSettings settings;
+  QpTerms terms;
+  QpMatrices qp;
+  MatrixXd C;
+  VectorXd l, u;
+  proxsuite::proxqp::dense::QP<double> solver;
+  VectorXd tau;
+  bool initialized = false;
+  long not_solved = 0, iterations = 0, solves = 0;
+};
+#endif
+
 /// Every requested method of a workload, passes interleaved; the split route's solve times go into
 /// the bimanual_cpp rows (JSON keys decomposed_*: the split route's whole step).
 std::vector<Row> runWorkload(const Workload& w, int repeats,
@@ -642,6 +774,18 @@ std::vector<Row> runWorkload(const Workload& w, int repeats,
       skipped.push_back(row);
 #endif
     }
+  }
+  if (wants("limits_cpp")) {
+    const VectorXd largest = largestTorques(w);
+    methods.push_back(std::make_unique<LimitsMethod>(w, 1e3 * (largest.array() + 1.0).matrix(),
+                                                     false));
+    const VectorXd bound = bindingBounds(w, largest);
+    methods.push_back(std::make_unique<LimitsMethod>(w, bound, true));
+    methods.back()->row.extra["bound_fraction_of_largest"] = (bound.array() / largest.array()).maxCoeff();
+#ifdef BIMANUAL_BENCH_HAVE_PROXSUITE
+    if (wants("proxsuite_cpp"))
+      methods.push_back(std::make_unique<ProxsuiteLimitsMethod>(w, bound));
+#endif
   }
   timeInterleaved(w, repeats, methods);
   std::vector<Row> rows;
@@ -780,7 +924,7 @@ int main(int argc, char** argv) {
   int repeats = 10;
   std::vector<std::string> methods = {"pinocchio_terms_cpp", "bimanual_cpp",
                                       "bimanual_paper_route_cpp", "kkt_cpp", "kkt_reduced_cpp",
-                                      "proxsuite_cpp"};
+                                      "proxsuite_cpp", "limits_cpp"};
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (i + 1 >= argc) return usage(argv[0]);
@@ -823,7 +967,15 @@ int main(int argc, char** argv) {
         << ", \"rows\": [";
       for (std::size_t ri = 0; ri < rows.size(); ++ri) {
         const Row& row = rows[ri];
+        // the limits rows that bind are compared with the QP of the same limits, not with the
+        // unlimited step
         const Row* reference = row.cost == Cost::None ? nullptr : &rows[ours[row.cost]];
+        if (row.method == "limits_binding_cpp")
+          for (const Row& other : rows)
+            if (other.method == "proxsuite_limits_cpp") reference = &other;
+        if (row.method == "proxsuite_limits_cpp")
+          for (const Row& other : rows)
+            if (other.method == "limits_binding_cpp") reference = &other;
         o << (ri ? ", " : "");
         writeRow(o, row, reference);
       }

@@ -118,6 +118,7 @@ TARGETS = (
     ("python_minus_cpp_us", "Python − C++ [µs]", "<=", 10.0),
     ("allocations", "allocs/step", "<=", 0.0),
     ("checks_over_step", "checks/step", "<=", 0.05),
+    ("limits_slack_over_step", "limits (none bind)/step", "<=", 1.2),
 )
 
 
@@ -135,12 +136,14 @@ def target_values(doc: dict) -> list:
         robot, cost = ours["robot"], ours["cost"]
         terms, qp = find(robot, "pinocchio_terms_cpp", None), find(robot, "proxsuite_cpp", cost)
         kkt, py = find(robot, "kkt_reduced_cpp", cost), find(robot, "bimanual_python", cost)
+        slack = find(robot, "limits_slack_cpp", cost)
         solve = ours.get("solve_us")
         values = {
             "step_over_terms": ours["median_us"] / terms["median_us"] if terms else None,
             "proxsuite_over_solve": qp["solve_us"] / solve if qp and qp.get("solve_us") and solve else None,
             "kkt_over_solve": kkt["solve_us"] / solve if kkt and kkt.get("solve_us") and solve else None,
             "python_minus_cpp_us": py["median_us"] - ours["median_us"] if py else None,
+            "limits_slack_over_step": slack["median_us"] / ours["median_us"] if slack else None,
             "allocations": ours.get("allocations_per_step"),
             "checks_over_step": ours.get("checks_over_step"),
         }
@@ -217,6 +220,9 @@ README_METHODS = {
     "kkt_cpp": "dense KKT in (q̈, τ, λ) (Eigen LU, C++)",
     "kkt_reduced_cpp": "dense KKT in (τ, λ), q̈ = q̈_des (C++)",
     "proxsuite_cpp": "ProxSuite dense QP, warm-started (C++)",
+    "limits_slack_cpp": "bimanual with torque limits, none binds (C++)",
+    "limits_binding_cpp": "bimanual with torque limits that bind: QP over z (C++)",
+    "proxsuite_limits_cpp": "ProxSuite dense QP with the same torque bounds (C++)",
     "pinocchio_terms_python": "Pinocchio terms alone (Python)",
     "proxsuite_python": "ProxSuite dense QP (Python)",
     "tsid_python": "TSID, two hand contacts (Python)†",

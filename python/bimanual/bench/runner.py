@@ -11,6 +11,10 @@ control step from the same (q, v, reference) to tau as the Python ones:
     kkt_reduced_cpp                 the same with a = a_des substituted: (tau, lambda)
     proxsuite_cpp                   the (a, tau, lambda) QP with ProxSuite's dense solver,
                                     warm-started from the previous step
+    limits_slack_cpp                the Controller step with torque limits that never bind
+    limits_binding_cpp              ... with |tau_i| <= 97 % of the unlimited step's largest:
+                                    a bound binds, the QP over the k internal forces
+    proxsuite_limits_cpp            the (a, tau, lambda) QP with the same torque bounds
 
 The QP is the one of :mod:`bimanual.bench.methods`. The scaling study times the C++ methods and
 bimanual's Python call on two serial arms of growing length (:func:`workloads.chain_system`).
@@ -88,6 +92,11 @@ def find_binary(binary: str | None) -> tuple[Path | None, str]:
     if path is None:
         return None, MISSING_BINARY
     return path, f"C++ benchmark {path} (installed with the package)"
+
+
+#: The C++ methods of the scaling study (the limits rows are timed on the main workloads only).
+SCALING_CPP_METHODS = ["pinocchio_terms_cpp", "bimanual_cpp", "bimanual_paper_route_cpp",
+                       "kkt_cpp", "kkt_reduced_cpp", "proxsuite_cpp"]
 
 
 def run_binary(binary: Path, workloads: list[Workload], folder: Path, repeats: int,
@@ -276,7 +285,7 @@ def _scaling_rows(binary: Path, folder: Path, fast: bool, states: int, repeats: 
     for name in [f"planar_chain_{n}" for n in planar] + [f"spatial_chain_{n}" for n in spatial]:
         w = make_workload(name, states)
         family, links = name.rsplit("_", 1)
-        cpp = run_binary(binary, [w], folder, repeats)
+        cpp = run_binary(binary, [w], folder, repeats, SCALING_CPP_METHODS)
         (m,) = methods.time_interleaved(w.states, repeats,
                                         [methods.bimanual_python_method(w, "torque")])
         for r in [_cpp_row(w, c) for c in cpp["workloads"][0]["rows"]] + [
