@@ -176,6 +176,9 @@ void validateRobotModel(const pinocchio::Model& model, const std::string& source
   sized(model.nvExtendeds.size(), "nvExtendeds");
   sized(model.supports.size(), "supports");
   if (model.nq < 0 || model.nv < 0) fail("expected nq, nv >= 0, got negative sizes");
+  if (model.parents[0] != 0)
+    fail("expected the universe joint's parent index 0, got " + std::to_string(model.parents[0]) +
+         " (an inconsistent model)");
   int nq = 0, nv = 0, nv_extended = 0;
   for (std::size_t j = 1; j < nj; ++j) {
     const auto& jm = model.joints[j];

@@ -65,8 +65,10 @@ def _values(key) -> Iterator[tuple]:
     positive = op == ">" or (op == "in" and domain[1] > 0)
     if op == "in":
         big = "false"  # above a documented upper bound
+    meta = key.field.metadata
     if hint is float:
-        yield from (("non-finite", "nan", False), ("non-finite", "inf", False), ("non-finite", "-inf", False),
+        inf_ok = bool(meta.get("allow_inf"))  # inf: no bound (e.g. [grasp] f_max)
+        yield from (("non-finite", "nan", False), ("non-finite", "inf", inf_ok), ("non-finite", "-inf", False),
                     ("extreme value", "1e300", big), ("wrong type", '"1.0"', False), ("wrong type", "[1.0]", False),
                     ("wrong type", "true", False))
         if op:
@@ -75,12 +77,16 @@ def _values(key) -> Iterator[tuple]:
         if name in RESOURCES:
             yield "resource bomb", RESOURCES[name], False
     elif hint is int:
-        yield from (("out of range", "0", False), ("out of range", "-1", False), ("wrong type", "1.5", False),
+        zero_ok = op == ">=" or (op == "in" and domain[1] <= 0)  # e.g. noslip iterations: 0 is off
+        yield from (("out of range", "0", zero_ok), ("out of range", "-1", False), ("wrong type", "1.5", False),
                     ("wrong type", '"2"', False), ("out of range", "99999999999999999999", False))
         if name in RESOURCES:
             yield "resource bomb", RESOURCES[name], False
     elif hint is str:
         yield from (("wrong type", "1", False), ("wrong type", '["a"]', False))
+        if meta.get("or_numbers"):  # a choice or a list of positive numbers (torque limits)
+            yield from (("out of range", "[-1.0]", False), ("non-finite", "[nan]", False),
+                        ("shape", "[]", False))
         if choices:
             yield from (("name", '"no_such_choice"', False), ("name", '""', False),
                         ("name", f'"{choices[0].upper()}"', False))
@@ -93,6 +99,14 @@ def _values(key) -> Iterator[tuple]:
                         ("wrong type", '[["a", 0.0, 0.0]]', False), ("non-finite", "[[nan, 0.0, 0.0]]", False))
         elif inner and inner[0] is str:
             return  # lists of names: in _names_of_lists
+        elif len(inner) == 2 and inner[1] is Ellipsis:  # any number of numbers (squeeze_des)
+            scalar_ok = bool(meta.get("scalar_ok"))
+            yield from (("shape", "[]", True), ("shape", "[1.0]", True),
+                        ("shape", "[1.0, 1.0, 1.0, 1.0]", False),  # more than k = 3 in the plane
+                        ("shape", "[1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]", False),
+                        ("non-finite", "[nan]", False), ("extreme value", "[1e300]", False),
+                        ("wrong type", '["a"]', False), ("wrong type", "1.0", scalar_ok),
+                        ("wrong type", "true", False))
         elif not inner or inner[0] is float:
             yield from (("shape", "[]", False), ("shape", "[1.0]", False),
                         ("shape", "[1.0, 1.0, 1.0, 1.0]", False),
@@ -109,6 +123,12 @@ def _file_for(path: tuple) -> tuple:
     """(file, overrides that make the key used) for a key path: URDF keys on Baxter's file,
     the model-free and MuJoCo keys with their type chosen, the rest on the planar file."""
     top = path[0]
+    surface_keys = ("contact_", "pad_", "temporary_weld")
+    if path[-1] in ("contact_torsional_friction", "contact_rolling_friction"):  # need condim 6
+        return "baxter_box_friction.toml", ("plant.mujoco.contact_condim=6",)
+    if top == "grasp" or (path[:2] == ("plant", "mujoco")
+                          and any(path[-1].startswith(p) for p in surface_keys)):
+        return "baxter_box_friction.toml", ()  # a surface grasp: its keys have an effect
     if top in ("robot", "object") and path[-1] not in ("builtin", "variant") or "waypoints" in path:
         return "baxter_box.toml", ()
     if path[:2] == ("controller", "model_free"):
@@ -121,7 +141,8 @@ def _file_for(path: tuple) -> tuple:
 def _overrides() -> Iterator[Case]:
     from bimanual.study.schema import schema_keys
 
-    for name in ("planar_paper.toml", "baxter_box.toml", "centauro_box.toml"):
+    for name in ("planar_paper.toml", "baxter_box.toml", "centauro_box.toml",
+                 "baxter_box_friction.toml", "baxter_heavy_box.toml"):
         yield Case("control", TARGET, f"load_scenario({name})", True,
                    run=lambda name=name: load_and_build(SCENARIOS / name))
     for file, extra in (("planar_paper.toml", ("controller.cost=contact_force",)),

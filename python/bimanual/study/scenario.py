@@ -153,10 +153,21 @@ def _check(s: Scenario, doc: dict, src: Source) -> None:
                 raise src.error(("controller", name), "has no effect with type = 'model_free' "
                                 "(the model-free controller has no posture task); remove it or "
                                 "set it to 0", also=(("controller", "type"),))
+        for name, default in (("squeeze_des", ()), ("torque_limits", "none")):
+            if _present(doc, "controller", name) and getattr(c, name) != default:
+                raise src.error(("controller", name), "has no effect with type = 'model_free' "
+                                "(the model-free controller has no squeeze setpoint or limits); "
+                                "remove it", also=(("controller", "type"),))
         if c.cost != "torque":
             raise src.error(("controller", "cost"), f"expected 'torque' with type = 'model_free' "
                             f"(the model-free controller minimises the torque, eq. (13)), got "
                             f"{c.cost!r}", also=(("controller", "type"),))
+    k = 3 if s.planar else 6  # the built-in system is planar, a URDF robot spatial
+    if len(c.squeeze_des) > k:
+        raise src.error(("controller", "squeeze_des"), f"expected at most k = {k} internal-force "
+                        f"coordinates (squeeze first), got {len(c.squeeze_des)}")
+    if c.type == "model_free":
+        pass
     elif _present(doc, "controller", "model_free"):
         raise src.error(("controller", "model_free"), f"has no effect with [controller] type = "
                         f"{c.type!r}; it is used when type = 'model_free'", table=True,
