@@ -806,10 +806,16 @@ NB_MODULE(_core, m) {
                                         std::to_string(n) + ",) or an array of shape (2, " +
                                         std::to_string(n) + ") (lower; upper), got " +
                                         std::to_string(x->size()) + " bounds");
-                for (Eigen::Index i = 0; i < n; ++i)
-                  if (std::isnan((*x)[i]))
+                for (Eigen::Index i = 0; i < n; ++i) {
+                  const double xi = (*x)[i];
+                  if (std::isnan(xi))
                     throw InvalidArgument("torque_limits: expected numbers (inf: no bound), got "
                                           "NaN at index " + std::to_string(i));
+                  if (std::isfinite(xi) && std::abs(xi) > kInputBound)
+                    throw InvalidArgument("torque_limits: expected |x| <= " +
+                                          detail::fmt(kInputBound) + " or inf (no bound), got " +
+                                          detail::fmt(xi) + " at index " + std::to_string(i));
+                }
               }
               if ((s.limits.tau_max.array() < s.limits.tau_min.array()).any())
                 throw InvalidArgument("torque_limits: expected bounds >= 0 (|tau_i| <= bound_i) "

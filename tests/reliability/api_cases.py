@@ -235,6 +235,63 @@ def _controller_settings() -> Iterator[Case]:
                        array_variants(state[0], huge=False, optional=True))
 
 
+def _controller_limits() -> Iterator[Case]:
+    """The squeeze setpoint, the torque limits and the contact models of Controller(...), and
+    SurfaceContact(...): bad values are refused by name; valid ones give a checked step (with a
+    tight torque limit, a constrained or relaxed one)."""
+    target = "Controller(...)"
+    for name in ("paper", "baxter"):
+        s, state = fx.system(name), fx.state(name)
+        call = f"Controller({name}, limits)"
+        nu, k = s.nu, s.k
+
+        def make(s=s, state=state, **kw):
+            return fx.step_answer(Controller(s, **kw), *state)
+
+        def contact(**kw):
+            return bimanual.SurfaceContact(**kw)
+
+        for label, kw, ok, expect in (
+                ("squeeze 20 N", {"squeeze_des": 20.0}, True, ()),
+                ("all coordinates", {"squeeze_des": [5.0] + [0.0] * (k - 1)}, True, ()),
+                ("more than k", {"squeeze_des": [1.0] * (k + 1)}, False, ("squeeze_des",)),
+                ("empty", {"squeeze_des": []}, False, ("squeeze_des",)),
+                ("nan", {"squeeze_des": [np.nan]}, False, ("squeeze_des",)),
+                ("1e300", {"squeeze_des": [1e300]}, False, ("squeeze_des",)),
+                ("a string", {"squeeze_des": "20"}, False, ("squeeze_des",)),
+                ("generous", {"torque_limits": np.full(nu, 1e4)}, True, ()),
+                ("tight", {"torque_limits": 1.0}, True, ()),
+                ("tight, no relaxation", {"torque_limits": 1e-3, "relax": False}, False,
+                 ("limits",)),
+                ("lower and upper", {"torque_limits": np.vstack([-np.full(nu, 1e4), np.full(nu, 1e4)])},
+                 True, ()),
+                ("one inf", {"torque_limits": np.r_[np.inf, np.full(nu - 1, 1e4)]}, True, ()),
+                ("wrong size", {"torque_limits": np.ones(nu + 1)}, False, ("torque_limits",)),
+                ("negative", {"torque_limits": -1.0}, False, ("torque_limits",)),
+                ("nan", {"torque_limits": np.full(nu, np.nan)}, False, ("torque_limits",)),
+                ("1e300", {"torque_limits": np.full(nu, 1e300)}, False, ("torque_limits",)),
+                ("a string", {"torque_limits": "urdf"}, False, ("torque_limits",)),
+                ("pads", {"contact_a": contact(), "contact_b": contact(f_min=1.0)}, True, ()),
+                ("pads and limits", {"contact_a": contact(), "contact_b": contact(),
+                                     "torque_limits": np.full(nu, 1e4), "squeeze_des": 10.0}, True, ()),
+                ("not a contact", {"contact_a": "surface"}, False, ("contact_a",)),
+                ("an object model", {"contact_b": bimanual.ObjectModel()}, False, ("contact_b",))):
+            category = "control" if ok else ("wrong type" if "string" in label or "not" in label
+                                             or "object" in label else "out of range")
+            arg = next(iter(kw))
+            yield Case(category, target, f"{call}({arg}: {label})", ok, expect,
+                       run=lambda make=make, kw=kw: make(**kw))
+    for label, kw, expect in (("mu < 0", {"mu": -1.0}, "mu"), ("mu nan", {"mu": np.nan}, "mu"),
+                              ("half_x 0", {"half_x": 0.0}, "half_x"),
+                              ("half_y inf", {"half_y": np.inf}, "half_y"),
+                              ("f_min > f_max", {"f_min": 5.0, "f_max": 1.0}, "f_max"),
+                              ("f_min < 0", {"f_min": -1.0}, "f_min"),
+                              ("offset nan", {"offset": np.nan}, "offset"),
+                              ("mu 1e300", {"mu": 1e300}, "mu"), ("mu a string", {"mu": "0.6"}, "mu")):
+        yield Case("out of range", "SurfaceContact(...)", f"SurfaceContact({label})", False, (expect,),
+                   run=lambda kw=kw: bimanual.SurfaceContact(**kw).mu)
+
+
 def _controller_methods() -> Iterator[Case]:
     target = "Controller methods"
     names = ("q", "v", "pose_des", "v_des", "vdot_des")
@@ -369,4 +426,5 @@ def _model_free() -> Iterator[Case]:
 def cases(rng: np.random.Generator) -> list:
     """Every case of this module (the rng is not needed: the states are fixed)."""
     del rng
-    return [*_free_functions(), *_controller_settings(), *_controller_methods(), *_model_free()]
+    return [*_free_functions(), *_controller_settings(), *_controller_limits(), *_controller_methods(),
+            *_model_free()]
