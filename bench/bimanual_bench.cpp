@@ -219,6 +219,7 @@ struct Row {
   std::string note, skipped;
   std::string route;  ///< "structured" or "paper" for the bimanual rows, else empty
   std::map<std::string, double> extra;
+  VectorXd bound;  ///< limits_binding_cpp: its torque bounds (written to --tau-dir for TSID)
 };
 
 double quantile(std::vector<double> x, double p) {
@@ -781,6 +782,7 @@ std::vector<Row> runWorkload(const Workload& w, int repeats,
                                                      false));
     const VectorXd bound = bindingBounds(w, largest);
     methods.push_back(std::make_unique<LimitsMethod>(w, bound, true));
+    methods.back()->row.bound = bound;
     methods.back()->row.extra["bound_fraction_of_largest"] = (bound.array() / largest.array()).maxCoeff();
 #ifdef BIMANUAL_BENCH_HAVE_PROXSUITE
     if (wants("proxsuite_cpp"))
@@ -958,9 +960,13 @@ int main(int argc, char** argv) {
       std::map<Cost, std::size_t> ours;
       for (std::size_t ri = 0; ri < rows.size(); ++ri)
         if (rows[ri].method == "bimanual_cpp") ours[rows[ri].cost] = ri;
-      if (!tau_dir.empty())
+      if (!tau_dir.empty()) {
         for (Cost cost : {Cost::Torque, Cost::ContactForce})
           writeTau(tau_dir + "/" + w.name + "_" + costName(cost) + ".txt", rows[ours[cost]].tau);
+        for (const Row& row : rows)  // the bounds that bind, for the same limits in TSID
+          if (row.method == "limits_binding_cpp")
+            writeTau(tau_dir + "/" + w.name + "_limits_bound.txt", row.bound.transpose());
+      }
       o << (wi ? ", " : "") << "{\"name\": " << jsonString(w.name)
         << ", \"n\": " << w.system->nv() << ", \"k\": " << w.system->k()
         << ", \"nu\": " << w.system->nu() << ", \"states\": " << w.states.size()

@@ -354,8 +354,10 @@ def setup_tsid() -> str:
     return str(python)
 
 
-def time_tsid_python(w: Workload, repeats: int, python: str | None) -> dict:
-    """Times TSID in `python` (a separate environment). Raises RuntimeError with a reason."""
+def time_tsid_python(w: Workload, repeats: int, python: str | None,
+                     tau_bounds: np.ndarray | None = None) -> dict:
+    """Times TSID in `python` (a separate environment), with ``tau_bounds`` as its actuation
+    bounds when given. Raises RuntimeError with a reason."""
     if w.urdf is None:
         raise RuntimeError("TSID loads robots from URDF; this model is built in code, and its "
                            "6-D contacts would be rank-deficient in a planar model")
@@ -374,7 +376,8 @@ def time_tsid_python(w: Workload, repeats: int, python: str | None) -> dict:
             "urdf": w.urdf, "locked_joints": list(w.locked_joints),
             "joint_names": list(w.system.joint_names),
             "frames": [w.system.frame_a, w.system.frame_b], "states": states,
-            "repeats": repeats}))
+            "repeats": repeats,
+            "tau_bounds": None if tau_bounds is None else np.asarray(tau_bounds).tolist()}))
         r = subprocess.run([python, "-I", str(TSID_WORKER), str(job), str(out)],
                            capture_output=True, text=True, timeout=600)
         if r.returncode != 0 or not out.is_file():
@@ -390,7 +393,9 @@ def time_tsid_python(w: Workload, repeats: int, python: str | None) -> dict:
         "n_variables": res["n_var"], "n_equalities": res["n_eq"], "n_inequalities": res["n_in"],
         "not_solved": res["failed"],
         "note": (f"TSID {res['tsid']} (Pinocchio {res['pin']}, separate environment): both hands "
-                 f"as rigid Contact6d (fixed in the world, friction pyramids), joint-posture task "
+                 f"as rigid Contact6d (fixed in the world, friction pyramids), "
+                 + ("the torque bounds of limits_binding_cpp as actuation bounds, "
+                    if tau_bounds is not None else "") + f"joint-posture task "
                  f"tracking our a_des, eiquadprog-fast: {res['n_var']} variables, {res['n_eq']} "
                  f"equalities, {res['n_in']} inequalities. A comparable-size, not identical, "
                  f"problem (TSID cannot hold a free object): tau is not compared. solve_us: "

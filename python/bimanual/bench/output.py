@@ -226,6 +226,7 @@ README_METHODS = {
     "pinocchio_terms_python": "Pinocchio terms alone (Python)",
     "proxsuite_python": "ProxSuite dense QP (Python)",
     "tsid_python": "TSID, two hand contacts (Python)†",
+    "tsid_limits_python": "TSID, two hand contacts, the same torque bounds (Python)†",
 }
 
 

@@ -275,6 +275,13 @@ def _time_robot(out: _Rows, w: Workload, binary: Path | None, folder: Path, repe
     except RuntimeError as e:
         out.rows.append(_row(w, "tsid_python", None, None, "python", str(e)))
         out.skipped.append({"method": "tsid_python", "robot": w.name, "reason": str(e)})
+    bound_file = folder / f"{w.name}_limits_bound.txt"
+    if bound_file.is_file() and tsid_python and w.urdf is not None:  # the same torque bounds
+        try:
+            res = methods.time_tsid_python(w, repeats, tsid_python, np.loadtxt(bound_file, ndmin=1))
+            out.rows.append(_row(w, "tsid_limits_python", "torque", res, "python"))
+        except RuntimeError as e:
+            out.rows.append(_row(w, "tsid_limits_python", "torque", None, "python", str(e)))
 
 
 def _scaling_rows(binary: Path, folder: Path, fast: bool, states: int, repeats: int) -> list[dict]:

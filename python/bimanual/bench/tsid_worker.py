@@ -10,7 +10,8 @@ library, numpy, and that environment's pinocchio and tsid.
 JOB holds the URDF, the joints to lock, bimanual's joint names (checked against the reduced
 model), the two hand frames, the states (q, v and the controller's a_des) and the repeats. Both
 hands become rigid Contact6d (fixed in the world, friction pyramids) and a joint-posture task
-tracks a_des, solved by eiquadprog-fast. OUT receives the per-step times in nanoseconds (whole
+tracks a_des, solved by eiquadprog-fast; with "tau_bounds" in JOB, |tau_i| <= bound_i as TSID's
+actuation bounds. OUT receives the per-step times in nanoseconds (whole
 step, and the solve after computeProblemData), the failed solves, the problem sizes and the
 versions.
 """
@@ -61,6 +62,11 @@ def time_tsid(in_path: str, out_path: str) -> None:
         c.setReference(robot.framePosition(data, robot.model().getFrameId(frame)))
         formulation.addRigidContact(c, 1e-5)
         contacts.append(c)
+    if job.get("tau_bounds") is not None:  # the torque bounds of limits_binding_cpp
+        bounds = np.array(job["tau_bounds"])
+        actuation = tsid.TaskActuationBounds("actuation", robot)
+        actuation.setBounds(-bounds, bounds)
+        formulation.addActuationTask(actuation, 1.0, 0, 0.0)
     posture = tsid.TaskJointPosture("posture", robot)
     posture.setKp(np.zeros(robot.nv))
     posture.setKd(np.zeros(robot.nv))
