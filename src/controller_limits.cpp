@@ -41,7 +41,8 @@ struct Controller::LimitWorkspace {
         N(nv, nv - k), Y(k, nv - k), Ty(nu, nv - k), Ly(2 * k, nv - k), U(2 * k, k),
         Zb_Gobinv(k, k), Mn(nv, nv - k), KT(nv, 2 * k), KT_h(2 * k), col(nv),
         Cr(rows(false) + k, nv), Hr(Eigen::MatrixXd::Zero(nv, nv)), gr(nv), lr(rows(false) + k),
-        ur(rows(false) + k), qp_relax(nv, rows(false) + k),
+        ur(rows(false) + k), qp_relax_posture(nv, rows(false) + k),
+        qp_relax(nv, rows(false) + k),
         tau(nu), lambda(2 * k), x(nv) {
     if (c.limits.tau_min.size() > 0) tau_min = c.limits.tau_min;
     if (c.limits.tau_max.size() > 0) tau_max = c.limits.tau_max;
@@ -66,7 +67,9 @@ struct Controller::LimitWorkspace {
   Eigen::VectorXd KT_h, col;
   Eigen::MatrixXd Cr, Hr;
   Eigen::VectorXd gr, lr, ur;
-  SmallQp qp_relax;
+  /// the two stages (y_o fixed, then free): one solver each, so that each keeps its pattern of
+  /// equality rows and neither resizes its buffers from step to step
+  SmallQp qp_relax_posture, qp_relax;
   Eigen::VectorXd tau, lambda, x;
   LimitReport report;
 };
@@ -332,14 +335,17 @@ bool Controller::limitsRelax(StepReport& r) {
   L.gr.head(k).noalias() = -L.Hr.topLeftCorner(k, k) * f.z_opt;
   const double tol = settings_.limits.feasibility_tolerance;
   bool solved = false;
+  const SmallQp* solved_qp = nullptr;
   for (int stage = (np > 0 ? 0 : 1); stage < 2 && !solved; ++stage) {
     const double bound = stage == 0 ? 0.0 : kInf;  // y_o fixed, then free
     L.lr.segment(rows, k).setConstant(-bound);
     L.ur.segment(rows, k).setConstant(bound);
-    const SmallQp::Result result = L.qp_relax.solve(L.Hr, L.gr, L.Cr, L.lr, L.ur);
+    SmallQp& qp = stage == 0 ? L.qp_relax_posture : L.qp_relax;
+    const SmallQp::Result result = qp.solve(L.Hr, L.gr, L.Cr, L.lr, L.ur);
     L.report.qp_solves += 1;
-    L.report.qp_iterations += L.qp_relax.iterations();
-    const Eigen::VectorXd& x = L.qp_relax.x();
+    L.report.qp_iterations += qp.iterations();
+    solved_qp = &qp;
+    const Eigen::VectorXd& x = qp.x();
     L.tau = f.tau_0;
     L.tau.noalias() += f.T * x.head(k);
     L.tau.noalias() += L.Ty * x.tail(ny);
@@ -349,7 +355,7 @@ bool Controller::limitsRelax(StepReport& r) {
     solved = result == SmallQp::Result::Solved && limitViolation(L.tau, L.lambda, false) <= tol;
   }
   if (!solved) return false;
-  const Eigen::VectorXd& x = L.qp_relax.x();
+  const Eigen::VectorXd& x = solved_qp->x();
   family_.z = x.head(k);
   L.col.noalias() = L.N * x.tail(ny);
   a_des_ += L.col;

@@ -391,3 +391,48 @@ TEST(Allocations, ModelFreeTryStepBaxter) {
 
 }  // namespace
 }  // namespace bimanual::testing
+
+namespace bimanual::testing {
+namespace {
+
+// The limits on the real-time path: a squeeze setpoint, torque bounds that bind (the QP over the
+// internal forces, solved again with the same pattern of rows) and the relaxation of a_des
+// allocate nothing after the first step of each kind.
+void checkLimitsStep(const Case& c, double bound_fraction, Status expected) {
+  Controller free(c.system);
+  const Scenario sc = makeScenario(c, 2);
+  const Eigen::VectorXd tau_free = free.step(sc.q, sc.v, sc.reference);
+  ControllerSettings settings;
+  settings.squeeze_des = Eigen::VectorXd::Constant(1, 5.0);
+  settings.limits.tau_max = bound_fraction * tau_free.cwiseAbs().maxCoeff() *
+                            Eigen::VectorXd::Ones(c.system.nu());
+  settings.limits.tau_min = -settings.limits.tau_max;
+  Controller ctl(c.system, settings);
+  ASSERT_EQ(ctl.tryStep(sc.q, sc.v, sc.reference), expected) << describe(ctl.lastReport());
+  long count = 0;
+  Status status = Status::Ok;
+  {
+    AllocationCounter counter;
+    status = ctl.tryStep(sc.q, sc.v, sc.reference);
+    count = counter.stop();
+  }
+  EXPECT_EQ(status, expected);
+  EXPECT_EQ(count, 0) << "heap allocations + frees in a step with limits";
+  EXPECT_LE((ctl.tau().cwiseAbs().array() / settings.limits.tau_max.array()).maxCoeff(),
+            1.0 + 1e-9);
+}
+
+TEST(Allocations, LimitsSetpointOnlyPlanar) { checkLimitsStep(planarPaperCase(), 100.0, Status::Ok); }
+
+TEST(Allocations, LimitsConstrainedBaxter) {
+  BIMANUAL_REQUIRE_BAXTER();
+  checkLimitsStep(baxterCases(0).front(), 0.95, Status::Constrained);
+}
+
+TEST(Allocations, LimitsRelaxedBaxter) {
+  BIMANUAL_REQUIRE_BAXTER();
+  checkLimitsStep(baxterCases(0).front(), 0.3, Status::Relaxed);
+}
+
+}  // namespace
+}  // namespace bimanual::testing
