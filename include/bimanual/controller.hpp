@@ -27,6 +27,12 @@
 /// Both routes test the same ranks in the same order (J_g, then K) by the same QR diagonal; the
 /// paper's route adds the test of P S^T (ActuationRank) and, for the contact-force cost, the
 /// conditioning of J (HandJacobianConditioning), which the structured route does not need.
+///
+/// With a squeeze setpoint or limits (ControllerSettings::squeeze_des, ::limits; S square and
+/// invertible), the step then moves along the family of torques that realise a_des, parametrised
+/// by the internal forces z (internal_forces.hpp): the setpoint in closed form, the limits by
+/// the stages of force_limits.hpp. The status of a step that succeeds is then Ok (analytic),
+/// Constrained or Relaxed; Infeasible when no torque meets the limits.
 
 #include "bimanual/combined_dynamics.hpp"
 #include "bimanual/contact_force.hpp"

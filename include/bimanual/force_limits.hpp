@@ -18,8 +18,9 @@
 ///   2. Constrained: the QP over the k internal-force coordinates z only,
 ///        min 1/2 (z - z*)^T H (z - z*)   s.t. the limits, affine in z (internal_forces.hpp),
 ///      and z_S = squeeze_des when set. If that has no solution the setpoint is dropped (reported
-///      as a binding "squeeze_des") and the QP is solved without it. ProxSuite's dense solver
-///      (small_qp.hpp), warm-started from the previous step's solution.
+///      as a binding "squeeze_des") and the QP is solved without it. eiquadprog's dual active-set
+///      method (small_qp.hpp): a few microseconds at k = 6, no heap allocation in a repeated solve,
+///      infeasibility reported; it starts from the unconstrained minimum (no warm start).
 ///   3. Relaxed: no internal force meets the limits at a_des. a_des changes by N y within the
 ///      null space of J_g (the grasp constraints are kept), N = [N_o, N_p] from the QR of
 ///      K^T = [J_g; J_ob]^T: N_p spans null(K) (the posture task), N_o the object's acceleration.
