@@ -6,7 +6,10 @@
 Runs the Baxter and CENTAURO scenarios on both plants (Pinocchio's closed-chain dynamics and
 MuJoCo's welds), then replaces the text between <!-- simulate:begin --> and <!-- simulate:end -->
 with a table built from their summary.json files, the MuJoCo weld study of the Baxter run, and a
-frame of its video (copied to docs/figures/). Nothing in that section is typed by hand.
+frame of its video (copied to docs/figures/); and the text between <!-- limits:begin --> and
+<!-- limits:end --> with the limits scenarios' statuses, torque ratios and grasps, beside the
+variants their reports run (without friction cones and squeeze, without torque limits). Nothing
+in those sections is typed by hand.
 """
 
 from __future__ import annotations
@@ -22,15 +25,23 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 BEGIN, END = "<!-- simulate:begin -->", "<!-- simulate:end -->"
+LIMITS_BEGIN, LIMITS_END = "<!-- limits:begin -->", "<!-- limits:end -->"
+#: The runs of the limits table: (scenario, plant, with the studies beside the run).
+LIMITS_RUNS = [("baxter_box_friction", "mujoco", True), ("baxter_heavy_box", "pinocchio", True),
+               ("baxter_heavy_box", "mujoco", False)]
 RUNS = [("baxter_box", "pinocchio"), ("baxter_box", "mujoco"),
         ("centauro_box", "pinocchio"), ("centauro_box", "mujoco")]
 
 
-def simulate(scenario: str, plant: str, out: Path) -> dict:
+def simulate(scenario: str, plant: str, out: Path, study: bool | None = None) -> dict:
     cmd = [sys.executable, "-m", "bimanual.cli", "simulate", str(ROOT / "scenarios" / f"{scenario}.toml"),
            "--plant", plant, "--out", str(out)]
+    if study is None:
+        study = (scenario, plant) == ("baxter_box", "mujoco")
+    if not study:
+        cmd += ["--no-study"]
     if (scenario, plant) != ("baxter_box", "mujoco"):
-        cmd += ["--no-study", "--no-video"]
+        cmd += ["--no-video"]
     print("+", " ".join(cmd), flush=True)
     subprocess.run(cmd, check=True, cwd=ROOT)
     return json.loads((out / "summary.json").read_text())
@@ -90,6 +101,31 @@ def section(summaries: dict, frame: str) -> str:
     return "\n".join(lines)
 
 
+def _limits_row(scenario: str, plant: str, overrides: str, r: dict) -> str:
+    counts = r.get("status_counts") or {}
+    statuses = ", ".join(f"{k} {v}" for k, v in counts.items() if v) or "-"
+    ratio = r.get("torque_limit_ratio_max")
+    held = r.get("object_held")
+    slip = r.get("slip_max_m")
+    return (f"| `{scenario}` | {plant} | {overrides or '-'} | {g(r['duration_s'])} s | {statuses} | "
+            f"{'-' if ratio is None else f'{ratio:.10g}'} | "
+            f"{'-' if held is None else ('yes' if held else 'no')} | "
+            f"{'-' if slip is None else g(1e3 * slip) + ' mm'} | {r.get('stopped') or '-'} |")
+
+
+def limits_section(summaries: dict) -> str:
+    lines = ["| scenario | plant | overrides | simulated | control steps per status | max \\|τ_i\\|/limit_i "
+             "(URDF effort) | box held | max slip at a pad | stopped |",
+             "| --- | --- | --- | ---: | --- | ---: | :---: | ---: | --- |"]
+    for (scenario, plant), s in summaries.items():
+        lines.append(_limits_row(scenario, plant, "", s["run"]))
+        for v in (s.get("limits_studies") or {}).values():
+            if isinstance(v, dict) and "overrides" in v:
+                lines.append(_limits_row(scenario, plant, " ".join(f"`--set {o}`" for o in
+                                                                   v["overrides"]), v))
+    return "\n".join(lines)
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--readme", type=Path, default=ROOT / "README.md")
@@ -106,7 +142,15 @@ def main() -> int:
         raise SystemExit(f"{args.readme}: expected the markers {BEGIN} and {END}")
     head, rest = text.split(BEGIN, 1)
     _, tail = rest.split(END, 1)
-    args.readme.write_text(head + BEGIN + "\n" + section(summaries, frame) + "\n" + END + tail)
+    text = head + BEGIN + "\n" + section(summaries, frame) + "\n" + END + tail
+    limits = {}
+    for scenario, plant, study in LIMITS_RUNS:
+        limits[(scenario, plant)] = simulate(scenario, plant, out_root / f"{scenario}_{plant}", study)
+    if LIMITS_BEGIN in text and LIMITS_END in text:
+        head, rest = text.split(LIMITS_BEGIN, 1)
+        _, tail = rest.split(LIMITS_END, 1)
+        text = head + LIMITS_BEGIN + "\n" + limits_section(limits) + "\n" + LIMITS_END + tail
+    args.readme.write_text(text)
     print(f"updated {args.readme} and {frame} from {out_root}")
     return 0
 
