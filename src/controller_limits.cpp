@@ -52,6 +52,32 @@ struct Controller::LimitWorkspace {
   }
   int rows(bool with_setpoint) const { return n_tau + n_a + n_b + (with_setpoint ? n_sp : 0); }
 
+  /// The rows of the limits over x = (z, y) (y: the relaxation's change of a_des, ny = 0 for the
+  /// QP over z alone): torques tau_0 + T z + Ty y within [tau_min, tau_max], and each pad's rows
+  /// A P (-(lambda_0,i + V_i z + Ly_i y)) <= b. Writes the first rows(false) rows of C, l, u.
+  void limitRows(const ForceFamily& f, int ny, Eigen::Ref<Eigen::MatrixXd> C,
+                 Eigen::Ref<Eigen::VectorXd> l, Eigen::Ref<Eigen::VectorXd> u) const {
+    int at = 0;
+    if (n_tau > 0) {
+      C.block(at, 0, nu, k) = f.T;
+      if (ny > 0) C.block(at, k, nu, ny) = Ty;
+      l.segment(at, nu) = tau_min - f.tau_0;
+      u.segment(at, nu) = tau_max - f.tau_0;
+      at += nu;
+    }
+    for (int hand = 0; hand < 2; ++hand) {
+      const int n = hand == 0 ? n_a : n_b;
+      if (n == 0) continue;
+      const Eigen::MatrixXd& AP = hand == 0 ? AP_a : AP_b;
+      C.block(at, 0, n, k).noalias() = -AP * f.V.middleRows(hand * k, k);
+      if (ny > 0) C.block(at, k, n, ny).noalias() = -AP * Ly.middleRows(hand * k, k);
+      u.segment(at, n) = hand == 0 ? b_a : b_b;
+      u.segment(at, n).noalias() += AP * f.lambda_0.segment(hand * k, k);
+      l.segment(at, n).setConstant(-kInf);
+      at += n;
+    }
+  }
+
   const int k, nu, nv, n_tau, n_a, n_b, n_sp;
   Eigen::VectorXd tau_min, tau_max;
   Eigen::MatrixXd A_a, A_b;  ///< pad rows, in the pad frame (constant)
@@ -217,25 +243,8 @@ bool Controller::limitsQp(StepReport& r, bool with_setpoint) {
   const int k = L.k, rows = L.rows(with_setpoint);
   auto C = L.C.topRows(rows);
   auto l = L.l.head(rows), u = L.u.head(rows);
-  int at = 0;
-  if (L.n_tau > 0) {
-    C.middleRows(at, L.nu) = f.T;
-    l.segment(at, L.nu) = L.tau_min - f.tau_0;
-    u.segment(at, L.nu) = L.tau_max - f.tau_0;
-    at += L.nu;
-  }
-  for (int hand = 0; hand < 2; ++hand) {
-    const int n = hand == 0 ? L.n_a : L.n_b;
-    if (n == 0) continue;
-    const Eigen::MatrixXd& AP = hand == 0 ? L.AP_a : L.AP_b;
-    const Eigen::VectorXd& b = hand == 0 ? L.b_a : L.b_b;
-    // A P (-(lambda_0,i + V_i z)) <= b
-    C.middleRows(at, n).noalias() = -AP * f.V.middleRows(hand * k, k);
-    u.segment(at, n) = b;
-    u.segment(at, n).noalias() += AP * f.lambda_0.segment(hand * k, k);
-    l.segment(at, n).setConstant(-kInf);
-    at += n;
-  }
+  L.limitRows(f, 0, C, l, u);
+  const int at = L.rows(false);
   if (with_setpoint) {
     C.middleRows(at, L.n_sp).setZero();
     C.middleRows(at, L.n_sp).leftCols(L.n_sp).setIdentity();
@@ -303,27 +312,8 @@ bool Controller::limitsRelax(StepReport& r) {
     L.Ty.noalias() = S_inv_T_ * L.Mn;
   // rows over x = (z, y): the limits, then y_o (k rows: fixed to 0 in the posture stage)
   const int rows = L.rows(false);
-  int at = 0;
   L.Cr.setZero();
-  if (L.n_tau > 0) {
-    L.Cr.block(at, 0, L.nu, k) = f.T;
-    L.Cr.block(at, k, L.nu, ny) = L.Ty;
-    L.lr.segment(at, L.nu) = L.tau_min - f.tau_0;
-    L.ur.segment(at, L.nu) = L.tau_max - f.tau_0;
-    at += L.nu;
-  }
-  for (int hand = 0; hand < 2; ++hand) {
-    const int n = hand == 0 ? L.n_a : L.n_b;
-    if (n == 0) continue;
-    const Eigen::MatrixXd& AP = hand == 0 ? L.AP_a : L.AP_b;
-    const Eigen::VectorXd& b = hand == 0 ? L.b_a : L.b_b;
-    L.Cr.block(at, 0, n, k).noalias() = -AP * f.V.middleRows(hand * k, k);
-    L.Cr.block(at, k, n, ny).noalias() = -AP * L.Ly.middleRows(hand * k, k);
-    L.ur.segment(at, n) = b;
-    L.ur.segment(at, n).noalias() += AP * f.lambda_0.segment(hand * k, k);
-    L.lr.segment(at, n).setConstant(-kInf);
-    at += n;
-  }
+  L.limitRows(f, ny, L.Cr, L.lr, L.ur);
   L.Cr.block(rows, k, k, k).setIdentity();
   // objective: eps * H / max|H| on z (about z*), w_o on y_o, 1 on y_p
   const double h_scale = std::max(f.H.cwiseAbs().maxCoeff(), 1e-300);
