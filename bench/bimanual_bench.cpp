@@ -562,14 +562,18 @@ struct KktMethod : Method {
 #ifdef BIMANUAL_BENCH_HAVE_PROXSUITE
 /// The (a, tau, lambda) QP with ProxSuite's dense solver, warm-started from the previous step.
 struct ProxsuiteMethod : Method {
-  ProxsuiteMethod(const Workload& w, Cost cost)
+  /// `bound` (optional): |tau_i| <= bound_i as inequality rows (proxsuite_limits_cpp).
+  ProxsuiteMethod(const Workload& w, Cost cost, const VectorXd* bound = nullptr)
       : s(*w.system), settings(settingsFor(w, cost)), terms(s),
         qp(s, cost, false, MatrixXd::Identity(s.nu(), s.nu()), VectorXd::Zero(s.nu()),
            MatrixXd::Identity(2 * s.k(), 2 * s.k())),
-        solver(qp.n_x, qp.n_eq, 0), tau(s.nu()) {
+        n_in(bound ? s.nu() : 0), C(MatrixXd::Zero(n_in, qp.n_x)),
+        l(bound ? VectorXd(-*bound) : VectorXd()), u(bound ? *bound : VectorXd()),
+        solver(qp.n_x, qp.n_eq, n_in), tau(s.nu()) {
     namespace pq = proxsuite::proxqp;
-    row.method = "proxsuite_cpp";
+    row.method = bound ? "proxsuite_limits_cpp" : "proxsuite_cpp";
     row.cost = cost;
+    if (bound) C.middleCols(qp.off_tau, s.nu()).setIdentity();
     solver.settings.eps_abs = 1e-10;
     solver.settings.eps_rel = 0.0;
     solver.settings.verbose = false;
@@ -580,9 +584,14 @@ struct ProxsuiteMethod : Method {
     computeQpTerms(s, st, settings.gains, settings.rank_tolerance, terms, split);
     qp.update(terms);
     if (!initialized) {
-      solver.init(qp.H, qp.g, qp.A, qp.b, proxsuite::nullopt, proxsuite::nullopt,
-                  proxsuite::nullopt);
+      if (n_in > 0)
+        solver.init(qp.H, qp.g, qp.A, qp.b, C, l, u);
+      else
+        solver.init(qp.H, qp.g, qp.A, qp.b, proxsuite::nullopt, proxsuite::nullopt,
+                    proxsuite::nullopt);
       initialized = true;
+    } else if (n_in > 0) {
+      solver.update(qp.H, qp.g, qp.A, qp.b, C, l, u);
     } else {
       solver.update(qp.H, qp.g, qp.A, qp.b, proxsuite::nullopt, proxsuite::nullopt,
                     proxsuite::nullopt);
@@ -598,8 +607,10 @@ struct ProxsuiteMethod : Method {
     const double mean_iter = solves ? double(iterations) / solves : 0.0;
     std::ostringstream note;
     note << "ProxSuite " << PROXSUITE_VERSION << " dense QP in (a, tau, lambda): " << qp.n_x
-         << " variables, " << qp.n_eq << " equalities; eps_abs 1e-10, warm start from the "
-         << "previous step; mean " << mean_iter << " iterations";
+         << " variables, " << qp.n_eq << " equalities";
+    if (n_in > 0) note << ", " << n_in << " inequalities (the torque bounds of limits_binding_cpp)";
+    note << "; eps_abs 1e-10, warm start from the previous step; mean " << mean_iter
+         << " iterations";
     row.note = note.str();
     row.extra["mean_iterations"] = mean_iter;
     row.extra["not_solved"] = double(not_solved);
@@ -608,6 +619,9 @@ struct ProxsuiteMethod : Method {
   ControllerSettings settings;
   QpTerms terms;
   QpMatrices qp;
+  int n_in;
+  MatrixXd C;
+  VectorXd l, u;
   proxsuite::proxqp::dense::QP<double> solver;
   VectorXd tau;
   bool initialized = false;
@@ -687,65 +701,6 @@ VectorXd bindingBounds(const Workload& w, const VectorXd& largest) {
   return largest;  // the unlimited solution itself meets it everywhere
 }
 
-#ifdef BIMANUAL_BENCH_HAVE_PROXSUITE
-/// The (a, tau, lambda) QP with the same torque bounds as limits_binding_cpp, ProxSuite's dense
-/// solver warm-started from the previous step: what a QP controller solves for the same limits.
-struct ProxsuiteLimitsMethod : Method {
-  ProxsuiteLimitsMethod(const Workload& w, const VectorXd& bound)
-      : s(*w.system), settings(settingsFor(w, Cost::Torque)), terms(s),
-        qp(s, Cost::Torque, false, MatrixXd::Identity(s.nu(), s.nu()), VectorXd::Zero(s.nu()),
-           MatrixXd::Identity(2 * s.k(), 2 * s.k())),
-        C(MatrixXd::Zero(s.nu(), qp.n_x)), l(-bound), u(bound),
-        solver(qp.n_x, qp.n_eq, s.nu()), tau(s.nu()) {
-    namespace pq = proxsuite::proxqp;
-    row.method = "proxsuite_limits_cpp";
-    row.cost = Cost::Torque;
-    C.middleCols(qp.off_tau, s.nu()).setIdentity();
-    solver.settings.eps_abs = 1e-10;
-    solver.settings.eps_rel = 0.0;
-    solver.settings.verbose = false;
-    solver.settings.initial_guess = pq::InitialGuessStatus::WARM_START_WITH_PREVIOUS_RESULT;
-  }
-  const VectorXd& step(const State& st, Clock::time_point& split) override {
-    computeQpTerms(s, st, settings.gains, settings.rank_tolerance, terms, split);
-    qp.update(terms);
-    if (!initialized) {
-      solver.init(qp.H, qp.g, qp.A, qp.b, C, l, u);
-      initialized = true;
-    } else {
-      solver.update(qp.H, qp.g, qp.A, qp.b, C, l, u);
-    }
-    solver.solve();
-    if (solver.results.info.status != proxsuite::proxqp::QPSolverOutput::PROXQP_SOLVED)
-      ++not_solved;
-    iterations += solver.results.info.iter;
-    ++solves;
-    tau = solver.results.x.segment(qp.off_tau, qp.nu);
-    return tau;
-  }
-  void finish() override {
-    const double mean_iter = solves ? double(iterations) / solves : 0.0;
-    std::ostringstream note;
-    note << "ProxSuite " << PROXSUITE_VERSION << " dense QP in (a, tau, lambda) with the torque "
-         << "bounds of limits_binding_cpp: " << qp.n_x << " variables, " << qp.n_eq
-         << " equalities, " << C.rows() << " inequalities; warm start; mean " << mean_iter
-         << " iterations";
-    row.note = note.str();
-    row.extra["mean_iterations"] = mean_iter;
-    row.extra["not_solved"] = double(not_solved);
-  }
-  const SystemModel& s;
-  ControllerSettings settings;
-  QpTerms terms;
-  QpMatrices qp;
-  MatrixXd C;
-  VectorXd l, u;
-  proxsuite::proxqp::dense::QP<double> solver;
-  VectorXd tau;
-  bool initialized = false;
-  long not_solved = 0, iterations = 0, solves = 0;
-};
-#endif
 
 /// Every requested method of a workload, passes interleaved; the split route's solve times go into
 /// the bimanual_cpp rows (JSON keys decomposed_*: the split route's whole step).
@@ -786,7 +741,7 @@ std::vector<Row> runWorkload(const Workload& w, int repeats,
     methods.back()->row.extra["bound_fraction_of_largest"] = (bound.array() / largest.array()).maxCoeff();
 #ifdef BIMANUAL_BENCH_HAVE_PROXSUITE
     if (wants("proxsuite_cpp"))
-      methods.push_back(std::make_unique<ProxsuiteLimitsMethod>(w, bound));
+      methods.push_back(std::make_unique<ProxsuiteMethod>(w, Cost::Torque, &bound));
 #endif
   }
   timeInterleaved(w, repeats, methods);
