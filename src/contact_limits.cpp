@@ -27,6 +27,7 @@ void checkNonNegative(double x, const char* name, const char* field, bool strict
 }  // namespace
 
 void SurfaceContact::validate(const char* name) const {
+  constexpr double kMaxFriction = 100.0, kMaxPadHalfSize = 100.0;
   checkNonNegative(mu, name, "mu", false);
   checkNonNegative(half_x, name, "half_x", true);
   checkNonNegative(half_y, name, "half_y", true);
@@ -39,6 +40,10 @@ void SurfaceContact::validate(const char* name) const {
   }
   if (std::isfinite(f_max) && f_max > kInputBound)
     throwField(name, "f_max", "a value <= 1e+100 (kInputBound) or +inf", f_max);
+  // physical ranges: beyond them the rows lose their meaning in rounding
+  if (mu > kMaxFriction) throwField(name, "mu", "a friction coefficient <= 100", mu);
+  if (half_x > kMaxPadHalfSize) throwField(name, "half_x", "a half size <= 100 m", half_x);
+  if (half_y > kMaxPadHalfSize) throwField(name, "half_y", "a half size <= 100 m", half_y);
 }
 
 int surfaceContactRowCount(TaskSpace space, const SurfaceContact& c) {

@@ -161,6 +161,7 @@ void Controller::checkReference(const ObjectReference& reference) const {
 void Controller::robotTerms(const Eigen::Ref<const Eigen::VectorXd>& q,
                             const Eigen::Ref<const Eigen::VectorXd>& v) {
   robot_terms_ready_ = terms_ready_ = grasp_ready_ = inspection_ready_ = false;
+  step_ok_ = family_ready_ = false;  // the family is of the last step's terms, now replaced
   q_ = q;
   v_ = v;
   bimanual::computeRobotTerms(*system_, ws_.robot, q, v);

@@ -13,8 +13,11 @@ namespace bimanual {
 
 namespace {
 constexpr double kInf = std::numeric_limits<double>::infinity();
-constexpr double kObjectWeight = 1e3;  // w_o: the object's acceleration before the posture
-constexpr double kCostWeight = 1e-6;   // eps: the cost beside the change of a_des
+// Weights of the relaxation: the change of the object's acceleration costs w_o times the
+// posture's, and the force cost (scaled to a unit Hessian) eps: lexicographic in effect, while
+// the QP's Hessian keeps a condition number the solver's absolute stopping test can meet.
+constexpr double kObjectWeight = 1e2;  // w_o
+constexpr double kCostWeight = 1e-3;   // eps
 constexpr double kBindingSlack = 1e-6; // relative slack below which a row counts as binding
 }  // namespace
 
@@ -46,6 +49,19 @@ struct Controller::LimitWorkspace {
         tau(nu), lambda(2 * k), x(nv) {
     if (c.limits.tau_min.size() > 0) tau_min = c.limits.tau_min;
     if (c.limits.tau_max.size() > 0) tau_max = c.limits.tau_max;
+    // The QP's torque bounds sit half the feasibility tolerance inside the limits, so that the
+    // solver's own stopping slack cannot leave a solution outside them.
+    tau_min_qp = tau_min;
+    tau_max_qp = tau_max;
+    const double tol = c.limits.feasibility_tolerance;
+    for (int i = 0; i < nu; ++i) {
+      const double lo_margin = 0.5 * tol * std::max(1.0, std::abs(tau_min[i]));
+      const double hi_margin = 0.5 * tol * std::max(1.0, std::abs(tau_max[i]));
+      if (tau_max[i] - tau_min[i] > 2.0 * (lo_margin + hi_margin)) {
+        if (std::isfinite(tau_min[i])) tau_min_qp[i] += lo_margin;
+        if (std::isfinite(tau_max[i])) tau_max_qp[i] -= hi_margin;
+      }
+    }
     if (n_a > 0) surfaceContactInequalities(s.taskSpace(), c.limits.contact_a.surface, A_a, b_a);
     if (n_b > 0) surfaceContactInequalities(s.taskSpace(), c.limits.contact_b.surface, A_b, b_b);
     report.binding.reserve(static_cast<std::size_t>(rows(true)) + 1);
@@ -61,8 +77,8 @@ struct Controller::LimitWorkspace {
     if (n_tau > 0) {
       C.block(at, 0, nu, k) = f.T;
       if (ny > 0) C.block(at, k, nu, ny) = Ty;
-      l.segment(at, nu) = tau_min - f.tau_0;
-      u.segment(at, nu) = tau_max - f.tau_0;
+      l.segment(at, nu) = tau_min_qp - f.tau_0;
+      u.segment(at, nu) = tau_max_qp - f.tau_0;
       at += nu;
     }
     for (int hand = 0; hand < 2; ++hand) {
@@ -80,6 +96,7 @@ struct Controller::LimitWorkspace {
 
   const int k, nu, nv, n_tau, n_a, n_b, n_sp;
   Eigen::VectorXd tau_min, tau_max;
+  Eigen::VectorXd tau_min_qp, tau_max_qp;  ///< the bounds handed to the QPs (see above)
   Eigen::MatrixXd A_a, A_b;  ///< pad rows, in the pad frame (constant)
   Eigen::VectorXd b_a, b_b;
   Eigen::MatrixXd P_a, P_b;    ///< (k, k) world wrench on the object -> pad frame, this step
@@ -87,7 +104,7 @@ struct Controller::LimitWorkspace {
   // the QP over z
   Eigen::MatrixXd C;
   Eigen::VectorXd l, u, g;
-  SmallQp qp_sp, qp;  ///< with and without the setpoint rows (each keeps its warm start)
+  SmallQp qp_sp, qp;  ///< with and without the setpoint rows (each keeps its row pattern)
   // the relaxation over x = (z, y), delta a = N y
   Eigen::MatrixXd N, Y, Ty, Ly, U, Zb_Gobinv, Mn, KT;
   Eigen::VectorXd KT_h, col;
@@ -142,7 +159,7 @@ double relative(double value, double bound) { return value / std::max(1.0, std::
 }  // namespace
 
 double Controller::limitViolation(const Eigen::VectorXd& tau, const Eigen::VectorXd& lambda,
-                                  bool record) {
+                                  bool record, bool name_worst) {
   LimitWorkspace& L = *lim_;
   LimitReport& rep = L.report;
   const int k = L.k;
@@ -151,7 +168,7 @@ double Controller::limitViolation(const Eigen::VectorXd& tau, const Eigen::Vecto
     const double v = relative(value - bound, bound);
     if (v > worst) {
       worst = v;
-      if (!record) rep.worst = limit, rep.worst_index = index;
+      if (name_worst) rep.worst = limit, rep.worst_index = index;
     }
     if (record && v >= -kBindingSlack && rep.binding.size() < rep.binding.capacity())
       rep.binding.push_back(BindingLimit{limit, name, index, bound - value});
@@ -186,6 +203,7 @@ bool Controller::limitStage(StepReport& r) {
   rep.worst = "";
   rep.worst_index = -1;
   rep.relax_posture = rep.relax_object = 0;
+  rep.max_ratio = 0;
   rep.setpoint_dropped = false;
   const TaskSpace space = system_->taskSpace();
   if (L.n_a > 0) {
@@ -197,7 +215,8 @@ bool Controller::limitStage(StepReport& r) {
     L.AP_b.noalias() = L.A_b * L.P_b;
   }
   const double tol = settings_.limits.feasibility_tolerance;
-  rep.max_violation = limitViolation(ws_.inverse_dynamics.tau, ws_.contact.lambda, false);
+  rep.max_violation =
+      limitViolation(ws_.inverse_dynamics.tau, ws_.contact.lambda, false, /*name_worst=*/true);
   if (rep.max_violation > tol) {
     if (!family_ready_ && !formFamily(r)) return false;
     bool solved = limitsQp(r, L.n_sp > 0);
@@ -208,23 +227,27 @@ bool Controller::limitStage(StepReport& r) {
     if (solved) {
       rep.status = Status::Constrained;
     } else if (settings_.limits.relax && limitsRelax(r)) {
-      rep.status = Status::Relaxed;
+      // a change of a_des below rounding is no relaxation: the QP over z was at its edge
+      const double a_scale = 1.0 + a_des_.lpNorm<Eigen::Infinity>();
+      rep.status = rep.relax_posture + rep.relax_object <= 1e-12 * a_scale ? Status::Constrained
+                                                                             : Status::Relaxed;
     } else {
       // the report names the limit most violated at the last attempt
       rep.status = Status::Infeasible;
       r.status = Status::Infeasible;
       r.check = Check::Limits;
-      r.what = rep.worst;
+      r.what = rep.worst;  // the limit the analytic optimum broke most
       r.index = rep.worst_index;
-      r.value = limitViolation(L.tau, L.lambda, false);
-      r.what = rep.worst;
-      r.index = rep.worst_index;
+      r.value = rep.max_violation;
       r.bound = tol;
+      r.expected_words = settings_.limits.relax
+                             ? "no internal force meets them at a_des, nor at a_des relaxed"
+                             : "no internal force meets them at a_des (relaxation off)";
       return false;
     }
   }
   // the binding rows at the solution, and the setpoint if it was dropped
-  limitViolation(ws_.inverse_dynamics.tau, ws_.contact.lambda, true);
+  limitViolation(ws_.inverse_dynamics.tau, ws_.contact.lambda, true, false);
   if (rep.setpoint_dropped && rep.binding.size() < rep.binding.capacity())
     rep.binding.push_back(BindingLimit{"squeeze_des", "", 0, 0.0});
   rep.max_ratio = 0;
@@ -262,7 +285,8 @@ bool Controller::limitsQp(StepReport& r, bool with_setpoint) {
   L.lambda = f.lambda_0;
   L.lambda.noalias() += f.V * qp.x();
   if (result != SmallQp::Result::Solved) return false;
-  if (limitViolation(L.tau, L.lambda, false) > settings_.limits.feasibility_tolerance) return false;
+  if (limitViolation(L.tau, L.lambda, false, false) > settings_.limits.feasibility_tolerance)
+    return false;
   family_.z = qp.x();
   ws_.inverse_dynamics.tau = L.tau;
   ws_.contact.lambda = L.lambda;
@@ -342,7 +366,8 @@ bool Controller::limitsRelax(StepReport& r) {
     L.lambda = f.lambda_0;
     L.lambda.noalias() += f.V * x.head(k);
     L.lambda.noalias() += L.Ly * x.tail(ny);
-    solved = result == SmallQp::Result::Solved && limitViolation(L.tau, L.lambda, false) <= tol;
+    solved = result == SmallQp::Result::Solved &&
+             limitViolation(L.tau, L.lambda, false, false) <= tol;
   }
   if (!solved) return false;
   const Eigen::VectorXd& x = solved_qp->x();

@@ -54,9 +54,9 @@ void validateLimitSettings(const LimitSettings& s, int nu, TaskSpace space) {
   for (const auto& [c, name] : {std::pair{&s.contact_a, "contact_a"}, std::pair{&s.contact_b, "contact_b"}}) {
     if (c->model != ContactModel::Surface) continue;
     c->surface.validate(name);
-    if (!(std::isfinite(c->offset) && std::abs(c->offset) <= kInputBound))
-      throw InvalidArgument(std::string(name) + ".offset: expected a finite distance [m], got " +
-                            fmt(c->offset));
+    if (!(std::isfinite(c->offset) && std::abs(c->offset) <= 100.0))
+      throw InvalidArgument(std::string(name) + ".offset: expected a distance within +-100 m, "
+                            "got " + fmt(c->offset));
   }
   if (!(s.feasibility_tolerance > 0 && s.feasibility_tolerance <= 1e-3))
     throw InvalidArgument("feasibility_tolerance: expected a number in (0, 1e-3], got " +

@@ -6,7 +6,9 @@
 #include <eiquadprog/eiquadprog-fast.hpp>
 
 #include <Eigen/Cholesky>
+#include <Eigen/QR>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <sstream>
@@ -49,6 +51,9 @@ struct SmallQp::Impl {
     z = Eigen::VectorXd::Zero(n_in);
     Cx.resize(n_in);
     row_norm.resize(n_in);
+    lo.resize(n_in);
+    hi.resize(n_in);
+    skip.resize(n_in);
     llt = Eigen::LLT<Eigen::MatrixXd>(n);
   }
 
@@ -74,6 +79,16 @@ struct SmallQp::Impl {
   Eigen::VectorXi ce_row, ci_row;  ///< the row of C behind each solver row
   Eigen::VectorXd ci_sign;         ///< +1: C_i x >= l_i, -1: C_i x <= u_i
   Eigen::VectorXd row_norm;        ///< (n_in) |C_i|
+  /// (n_in) each row's bounds after merging the rows parallel to it (skip: merged into an
+  /// earlier row, or zero), so that the solver never sees two rows that can both be active
+  /// along one direction (eiquadprog's active set must stay linearly independent: a dependent
+  /// pair, or more than n equalities, overflows its buffers)
+  Eigen::VectorXd lo, hi;
+  Eigen::VectorXi skip;
+  Eigen::MatrixXd CE_all;          ///< the equality rows before the rank test
+  Eigen::VectorXd ce0_all;
+  Eigen::VectorXi ce_row_all;
+  Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr_eq;  ///< rank test of the equality rows
   Eigen::LLT<Eigen::MatrixXd> llt; ///< positive-definiteness test of H
   Eigen::VectorXd x, z;            ///< (n), (n_in) the result
   Eigen::VectorXd Cx, Hx, r;       ///< residual scratch
@@ -121,8 +136,7 @@ SmallQp::Result SmallQp::solve(const Eigen::Ref<const Eigen::MatrixXd>& H,
   s.z.setZero();
   if (!allFinite(H) || !allFinite(g) || !allFinite(C)) return Result::Failed;
 
-  // The row pattern; rows that cannot be satisfied by any x are found here.
-  int n_eq = 0, n_ci = 0;
+  // The rows' bounds; rows that no x can satisfy are found here.
   for (Eigen::Index i = 0; i < n_in; ++i) {
     const double lo = l(i), hi = u(i);
     if (std::isnan(lo) || std::isnan(hi) || lo == kInf || hi == -kInf) return Result::Failed;
@@ -131,19 +145,50 @@ SmallQp::Result SmallQp::solve(const Eigen::Ref<const Eigen::MatrixXd>& H,
       return Result::PrimalInfeasible;
     }
     s.row_norm(i) = C.row(i).norm();
+    s.lo(i) = lo;
+    s.hi(i) = hi;
+    s.skip(i) = 0;
     if (s.row_norm(i) == 0) {  // 0 <= ... <= 0: holds for every x, or for none
       if (lo > 0 || hi < 0) {
         s.primal_residual = lo > 0 ? lo : -hi;
         return Result::PrimalInfeasible;
       }
-      continue;
+      s.skip(i) = 1;
     }
-    if (lo == hi)
+  }
+  // Rows parallel to an earlier one (the two sides of a friction pyramid with mu = 0, a normal
+  // force with f_min = f_max) become bounds of that row.
+  constexpr double kParallel = 1e-12;
+  for (Eigen::Index i = 0; i < n_in; ++i) {
+    if (s.skip(i)) continue;
+    for (Eigen::Index j = i + 1; j < n_in; ++j) {
+      if (s.skip(j)) continue;
+      const double cosine = C.row(i).dot(C.row(j)) / (s.row_norm(i) * s.row_norm(j));
+      if (std::abs(cosine) < 1.0 - kParallel) continue;
+      const double ratio = s.row_norm(i) / s.row_norm(j);  // C_j = +-C_i / ratio
+      const double lo_j = cosine > 0 ? s.lo(j) * ratio : -s.hi(j) * ratio;
+      const double hi_j = cosine > 0 ? s.hi(j) * ratio : -s.lo(j) * ratio;
+      s.lo(i) = std::max(s.lo(i), lo_j);
+      s.hi(i) = std::min(s.hi(i), hi_j);
+      s.skip(j) = 1;
+      if (s.lo(i) > s.hi(i)) {
+        s.primal_residual = 0.5 * (s.lo(i) - s.hi(i)) / s.row_norm(i);
+        return Result::PrimalInfeasible;
+      }
+    }
+    // an interval narrower than rounding is an equality
+    const double width_tol = 1e-12 * std::max({1.0, std::abs(s.lo(i)), std::abs(s.hi(i))});
+    if (std::isfinite(s.lo(i)) && std::isfinite(s.hi(i)) && s.hi(i) - s.lo(i) <= width_tol)
+      s.lo(i) = s.hi(i) = 0.5 * (s.lo(i) + s.hi(i));
+  }
+  int n_eq = 0, n_ci = 0;
+  for (Eigen::Index i = 0; i < n_in; ++i) {
+    if (s.skip(i)) continue;
+    if (s.lo(i) == s.hi(i))
       ++n_eq;
     else
-      n_ci += int(std::isfinite(lo)) + int(std::isfinite(hi));
+      n_ci += int(std::isfinite(s.lo(i))) + int(std::isfinite(s.hi(i)));
   }
-  if (n_eq != s.n_eq || n_ci != s.n_ci) s.resizePattern(n_eq, n_ci);
 
   const double trace = H.trace();
   if (!(trace > 0)) return Result::Failed;
@@ -152,17 +197,47 @@ SmallQp::Result SmallQp::solve(const Eigen::Ref<const Eigen::MatrixXd>& H,
   s.g = scale * g;
   s.llt.compute(s.H);
   if (s.llt.info() != Eigen::Success) return Result::Failed;
-  int e = 0, c = 0;
+
+  // The equalities: at most n independent ones reach the solver; dependent ones must agree
+  // with the others (else no x satisfies them all).
+  if (s.CE_all.rows() != n_eq || s.CE_all.cols() != n) {
+    s.CE_all.resize(n_eq, n);
+    s.ce0_all.resize(n_eq);
+    s.ce_row_all.resize(n_eq);
+  }
+  int e = 0;
   for (Eigen::Index i = 0; i < n_in; ++i) {
-    const double norm = s.row_norm(i);
-    if (norm == 0) continue;
-    const double lo = l(i), hi = u(i);
-    if (lo == hi) {  // C_i x / |C_i| - l_i / |C_i| = 0
-      s.CE.row(e) = C.row(i) / norm;
-      s.ce0(e) = -lo / norm;
-      s.ce_row(e++) = int(i);
-      continue;
+    if (s.skip(i) || s.lo(i) != s.hi(i)) continue;
+    s.CE_all.row(e) = C.row(i) / s.row_norm(i);  // C_i x / |C_i| - l_i / |C_i| = 0
+    s.ce0_all(e) = -s.lo(i) / s.row_norm(i);
+    s.ce_row_all(e++) = int(i);
+  }
+  int n_eq_kept = n_eq;
+  if (n_eq > 0) {
+    s.qr_eq.setThreshold(1e-10);
+    s.qr_eq.compute(s.CE_all.transpose());
+    const int rank = int(s.qr_eq.rank());
+    if (rank < n_eq) {  // rare: consistent dependent rows are dropped (allocates)
+      const Eigen::VectorXd x_ls = s.CE_all.colPivHouseholderQr().solve(-s.ce0_all);
+      const double residual = (s.CE_all * x_ls + s.ce0_all).lpNorm<Eigen::Infinity>();
+      if (!(residual <= 1e-9)) {
+        s.primal_residual = residual;
+        return Result::PrimalInfeasible;
+      }
+      n_eq_kept = rank;
     }
+  }
+  if (n_eq_kept != s.n_eq || n_ci != s.n_ci) s.resizePattern(n_eq_kept, n_ci);
+  for (int j = 0; j < n_eq_kept; ++j) {
+    const int r = n_eq_kept == n_eq ? j : int(s.qr_eq.colsPermutation().indices()(j));
+    s.CE.row(j) = s.CE_all.row(r);
+    s.ce0(j) = s.ce0_all(r);
+    s.ce_row(j) = s.ce_row_all(r);
+  }
+  int c = 0;
+  for (Eigen::Index i = 0; i < n_in; ++i) {
+    if (s.skip(i) || s.lo(i) == s.hi(i)) continue;
+    const double norm = s.row_norm(i), lo = s.lo(i), hi = s.hi(i);
     if (std::isfinite(lo)) {  // C_i x / |C_i| - l_i / |C_i| >= 0
       s.CI.row(c) = C.row(i) / norm;
       s.ci0(c) = -lo / norm;

@@ -111,13 +111,16 @@ std::string describe(const StepReport& r) {
           << fmt(r.value) << " <= " << fmt(r.bound)
           << "): the grasp points coincide, or the cost does not fix the free coordinates";
       break;
-    case Check::Limits:
-      msg << "limits: no torque within the limits realises the object's motion, even with the "
-             "posture and the object's acceleration relaxed; "
-          << r.what;
-      if (r.index >= 0) msg << " (row " << r.index << ")";
-      msg << " stays violated by " << fmt(r.value) << " (tolerance " << fmt(r.bound) << ")";
+    case Check::Limits: {
+      const std::string what = r.what;
+      msg << "limits: no torque within the limits realises the object's motion ("
+          << r.expected_words << "); the analytic optimum breaks " << what;
+      if (r.index >= 0)
+        msg << (what.rfind("tau", 0) == 0 ? " at joint " : " at row ") << r.index;
+      msg << " by " << fmt(r.value) << " (relative to max(1, |bound|); tolerance "
+          << fmt(r.bound) << ")";
       break;
+    }
   }
   return msg.str();
 }

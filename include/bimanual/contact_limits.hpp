@@ -76,7 +76,9 @@ struct SurfaceContact {
 
   /// Throws InvalidArgument (errors.hpp) naming the field as `name`.field, the expected and the
   /// received value: mu finite and >= 0; half_x, half_y finite and > 0; f_min finite and >= 0;
-  /// f_max > f_min (+inf allowed); every finite value of magnitude <= kInputBound (status.hpp).
+  /// f_max > f_min (+inf allowed); every finite value of magnitude <= kInputBound (status.hpp);
+  /// mu <= 100 and half sizes <= 100 m (physical ranges: beyond them the rows lose their
+  /// meaning in rounding).
   void validate(const char* name) const;
 };
 

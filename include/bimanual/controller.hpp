@@ -179,8 +179,9 @@ class Controller {
   const Eigen::VectorXd& internalForces() const;
   /// The affine family of the last step: lambda = lambda_0 + V z, tau = tau_0 + T z, the cost's
   /// Hessian H in z and its optimum z* (internal_forces.hpp). Formed on request like
-  /// internalForces(). Throws CallOrderError before a successful step, InvalidArgument when S is
-  /// not square and invertible (no such family).
+  /// internalForces(). Throws CallOrderError before a successful step (or after new terms),
+  /// InvalidArgument when S is not square and invertible (no such family). After a Relaxed step
+  /// it is the family at the relaxed a_des, and its z_opt is the step's z (not an optimum).
   const ForceFamily& forceFamily() const;
 
   /// What the limits did in the last step (force_limits.hpp): status (Ok = analytic,
@@ -236,7 +237,10 @@ class Controller {
   bool limitsRelax(StepReport& report);
   /// Largest relative violation of the limits at (tau, lambda); with `record`, the binding rows
   /// into the limit report.
-  double limitViolation(const Eigen::VectorXd& tau, const Eigen::VectorXd& lambda, bool record);
+  /// With `name_worst`, the limit of the largest violation goes into the report (the analytic
+  /// optimum's check).
+  double limitViolation(const Eigen::VectorXd& tau, const Eigen::VectorXd& lambda, bool record,
+                        bool name_worst);
   void computeTermsFromRobotTerms();
 
   std::shared_ptr<const SystemModel> system_;

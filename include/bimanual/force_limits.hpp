@@ -86,7 +86,7 @@ struct LimitReport {
   Status status = Status::Ok;   ///< Ok (analytic), Constrained, Relaxed or Infeasible
   std::vector<BindingLimit> binding;
   int qp_solves = 0;            ///< QPs solved this step
-  int qp_iterations = 0;        ///< their ProxSuite iterations
+  int qp_iterations = 0;        ///< their solver iterations (eiquadprog)
   double max_violation = 0;     ///< of the analytic optimum (> 0: why the QP ran) [N, N m]
   const char* worst = "";       ///< the limit of that largest violation
   int worst_index = -1;

@@ -685,8 +685,8 @@ NB_MODULE(_core, m) {
             c.surface.f_max = numberArg(f_max, "f_max");
             c.offset = numberArg(offset, "offset");
             c.surface.validate("contact");
-            if (!(std::isfinite(c.offset) && std::abs(c.offset) <= kInputBound))
-              throw InvalidArgument("offset: expected a finite distance [m], got " +
+            if (!(std::isfinite(c.offset) && std::abs(c.offset) <= 100.0))
+              throw InvalidArgument("contact.offset: expected a distance within +-100 m, got " +
                                     detail::fmt(c.offset));
             new (self) GraspContact(c);
           },
@@ -800,7 +800,7 @@ NB_MODULE(_core, m) {
                   s.limits.tau_min = -s.limits.tau_max;
                 }
               }
-              for (const Vec* x : {&s.limits.tau_min, &s.limits.tau_max}) {
+              for (const Vec* x : {&s.limits.tau_max, &s.limits.tau_min}) {
                 if (x->size() != n)
                   throw InvalidArgument("torque_limits: expected a number, a vector of shape (" +
                                         std::to_string(n) + ",) or an array of shape (2, " +
@@ -817,9 +817,12 @@ NB_MODULE(_core, m) {
                                           detail::fmt(xi) + " at index " + std::to_string(i));
                 }
               }
-              if ((s.limits.tau_max.array() < s.limits.tau_min.array()).any())
-                throw InvalidArgument("torque_limits: expected bounds >= 0 (|tau_i| <= bound_i) "
-                                      "or lower <= upper, got a negative entry");
+              for (Eigen::Index i = 0; i < n; ++i)
+                if (s.limits.tau_max[i] < s.limits.tau_min[i])
+                  throw InvalidArgument(
+                      "torque_limits: expected bounds >= 0 (|tau_i| <= bound_i) or lower <= "
+                      "upper, got " + detail::fmt(s.limits.tau_min[i]) + " > " +
+                      detail::fmt(s.limits.tau_max[i]) + " at index " + std::to_string(i));
             }
             for (const auto& [h, contact, name] :
                  {std::tuple{contact_a, &s.limits.contact_a, "contact_a"},

@@ -328,12 +328,51 @@ TEST(SmallQp, DegenerateActiveSets) {
   EXPECT_NEAR(qp.x()(0), 1.0, 1e-12);
   EXPECT_NEAR(qp.x()(1), 1.0, 1e-12);
   expectKkt({H, C, g, l, u}, qp.x(), qp.multipliers(), 1e-12, "vertex with 4 active rows");
-  // An equality row given twice: linearly dependent equalities are not accepted.
+  // An equality row given twice (consistently): one of them reaches the solver.
   Eigen::MatrixXd Ce(2, n);
   Ce << 1, 1, 2, 2;
   Eigen::VectorXd le(2);
   le << 1, 2;
-  EXPECT_EQ(qp.solve(H, g, Ce, le, le), SmallQp::Result::Failed);
+  ASSERT_EQ(qp.solve(H, g, Ce, le, le), SmallQp::Result::Solved);
+  EXPECT_NEAR(qp.x()(0), 0.5, 1e-12);
+  EXPECT_NEAR(qp.x()(1), 0.5, 1e-12);
+  expectKkt({H, Ce, g, le, le}, qp.x(), qp.multipliers(), 1e-12, "a repeated equality");
+  // ... and inconsistently: no x.
+  le << 1, 3;
+  EXPECT_EQ(qp.solve(H, g, Ce, le, le), SmallQp::Result::PrimalInfeasible);
+}
+
+// Row sets that overflow a dual active-set solver's buffers if handed to it as they are (more
+// equalities than variables, two opposite rows that meet, as a friction pyramid with mu = 0 or
+// a normal force with f_min = f_max gives): reduced before the solve, answered correctly.
+TEST(SmallQp, RowsThatWouldOverflowTheActiveSet) {
+  const int n = 3;
+  const Eigen::MatrixXd H = Eigen::MatrixXd::Identity(n, n);
+  const Eigen::VectorXd g = Eigen::Vector3d(-1.0, -2.0, -3.0);
+  // 5 consistent equalities on 3 variables: x = (1, 1, 1)
+  Eigen::MatrixXd C(5, n);
+  C << 1, 0, 0, 0, 1, 0, 0, 0, 1, 1, 1, 0, 0, 1, 1;
+  Eigen::VectorXd b(5);
+  b << 1, 1, 1, 2, 2;
+  SmallQp qp(n, 5);
+  ASSERT_EQ(qp.solve(H, g, C, b, b), SmallQp::Result::Solved);
+  EXPECT_LE((qp.x() - Eigen::Vector3d::Ones()).cwiseAbs().maxCoeff(), 1e-12);
+  b(4) = 3;  // now inconsistent
+  EXPECT_EQ(qp.solve(H, g, C, b, b), SmallQp::Result::PrimalInfeasible);
+  // Opposite one-sided rows that meet: x0 <= 0 and -x0 <= 0 (x0 = 0), 2 x1 <= 1 and -x1 <= -0.5
+  // (x1 = 0.5), twice each, beside a plain bound x2 <= 10.
+  Eigen::MatrixXd D(9, n);
+  D << 1, 0, 0, -1, 0, 0, 1, 0, 0, -1, 0, 0, 0, 2, 0, 0, -1, 0, 0, 2, 0, 0, -1, 0, 0, 0, 1;
+  Eigen::VectorXd lo = Eigen::VectorXd::Constant(9, -kInf), hi(9);
+  hi << 0, 0, 0, 0, 1, -0.5, 1, -0.5, 10;
+  SmallQp qp2(n, 9);
+  ASSERT_EQ(qp2.solve(H, g, D, lo, hi), SmallQp::Result::Solved);
+  EXPECT_NEAR(qp2.x()(0), 0.0, 1e-12);
+  EXPECT_NEAR(qp2.x()(1), 0.5, 1e-12);
+  EXPECT_NEAR(qp2.x()(2), 3.0, 1e-12);
+  expectKkt({H, D, g, lo, hi}, qp2.x(), qp2.multipliers(), 1e-10, "opposite rows that meet");
+  hi(1) = -1e-3;  // -x0 <= -1e-3 against x0 <= 0: no x
+  EXPECT_EQ(qp2.solve(H, g, D, lo, hi), SmallQp::Result::PrimalInfeasible);
 }
 
 TEST(SmallQp, IterationLimitAndNonConvexHessian) {

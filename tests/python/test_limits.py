@@ -223,3 +223,77 @@ def test_limit_arguments_are_checked():
         bimanual.SurfaceContact(f_min=5.0, f_max=1.0)
     with pytest.raises(bimanual.ArgumentTypeError, match=r"^contact_a"):
         bimanual.Controller(system, contact_a="surface")
+
+
+def test_degenerate_limits_do_not_crash():
+    """Limit sets whose rows are degenerate for an active-set solver (every joint locked at 0, a
+    frictionless pad whose friction rows meet, a normal force pinned between f_min and f_max
+    1e-12 N apart, lower = upper on seven joints), each in its own process: a status, never a
+    crash."""
+    import subprocess
+    import sys
+    import textwrap
+
+    script = textwrap.dedent(
+        """
+        import numpy as np, bimanual
+        from conftest import baxter_system
+        from test_limits import at_rest
+        s = baxter_system(mass=2.0)
+        args = at_rest(s)
+        lo, hi = -np.full(14, 1e4), np.full(14, 1e4)
+        lo[:7] = hi[:7] = 0.0
+        cases = [dict(torque_limits=0.0), dict(torque_limits=1e-300),
+                 dict(contact_a=bimanual.SurfaceContact(mu=0.0),
+                      contact_b=bimanual.SurfaceContact(mu=0.0)),
+                 dict(contact_a=bimanual.SurfaceContact(f_min=20.0, f_max=20.0 + 1e-12),
+                      contact_b=bimanual.SurfaceContact(f_min=20.0, f_max=20.0 + 1e-12)),
+                 dict(torque_limits=np.vstack([lo, hi]), relax=False)]
+        for kw in cases:
+            c = bimanual.Controller(s, **kw)
+            status = c.try_step(*args)
+            ok = status in (bimanual.Status.OK, bimanual.Status.CONSTRAINED, bimanual.Status.RELAXED)
+            assert ok == bool(np.all(np.isfinite(c.tau))), (kw, status)
+            print(status.name)
+            del c
+        """)
+    here = str(__import__("pathlib").Path(__file__).parent)
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          timeout=120, cwd=here)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert proc.stdout.split() == ["RELAXED", "RELAXED", "RELAXED", "CONSTRAINED", "INFEASIBLE"], \
+        proc.stdout
+
+
+def test_a_violation_at_rounding_level_is_still_met():
+    """Bounds a hair inside the unconstrained torques (relative 1e-9 to 1e-6): the step meets
+    them, by the QP or the relaxation, and is never refused as infeasible."""
+    system = baxter_system(mass=2.0)
+    args = at_rest(system)
+    free = bimanual.Controller(system)
+    tau_free = np.abs(np.array(free.step(*args)))
+    for eps in (1e-9, 1e-8, 1e-6):
+        bound = tau_free * (1 - eps)
+        ctrl = bimanual.Controller(system, torque_limits=bound)
+        assert ctrl.try_step(*args) in (Status.CONSTRAINED, Status.RELAXED), eps
+        assert np.all(np.abs(ctrl.tau) <= bound * (1 + 1e-9)), eps
+
+
+def test_report_names_the_analytic_worst_and_resets():
+    system = bimanual.paper_planar_system()
+    q = system.reference_configuration
+    free = bimanual.Controller(system)
+    free.compute_terms(q, np.zeros(system.nv))
+    z_o = free.terms()["z_o"]
+    args = (q, np.zeros(system.nv), z_o, np.zeros(3), np.zeros(3))
+    tau_free = np.abs(np.array(free.step(*args)))
+    ctrl = bimanual.Controller(system, torque_limits=0.2 * tau_free.max())
+    ctrl.try_step(*args)
+    rep = ctrl.limit_report
+    worst = int(np.argmax(tau_free))
+    assert rep["worst"] in ("tau_max", "tau_min")
+    assert abs(tau_free[rep["worst_index"]] - tau_free[worst]) < 1e-9, rep
+    # after new terms the family of the last step is gone
+    ctrl.compute_terms(q, np.zeros(system.nv))
+    with pytest.raises(bimanual.CallOrderError):
+        ctrl.force_family()
