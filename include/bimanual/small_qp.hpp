@@ -25,7 +25,15 @@
 /// The rows are handed to it as: an equality for l_i = u_i, one inequality per finite bound
 /// otherwise (none for a free row), each divided by |C_i| (eiquadprog's zero tests are absolute,
 /// so the rows are normalised and the objective is scaled by n / trace(H); the multipliers are
-/// scaled back).
+/// scaled back). eiquadprog's active set must stay linearly independent with at most n rows: a
+/// dependent set overflows its buffers (heap corruption, not an error). So first, rows parallel
+/// to an earlier row (|cos| >= 1 - 1e-12, e.g. the two sides of a friction pyramid with mu = 0,
+/// or the normal-force bounds of a pad with f_min = f_max) are merged into that row's interval
+/// (their multiplier is reported on it); an interval narrower than 1e-12 relative becomes an
+/// equality; and the equalities are tested for rank (column-pivoted QR, 1e-10): dependent ones
+/// that agree with the others are dropped, and ones that do not make the problem
+/// PrimalInfeasible. Dependence among inequality rows that are not parallel is left to the
+/// solver's own test (its partial step).
 ///
 /// Every returned solution is checked: the primal residual max_i dist(C_i x, [l_i, u_i]) must be
 /// <= eps (1 + |C x|_inf) and the dual residual |H x + g + C^T z|_inf <= eps (1 + |g|_inf +
