@@ -22,6 +22,7 @@ from bimanual._core import (
     CostKind,
     InvalidArgumentError,
     ModelFreeController,
+    ObjectModel,
     Status,
     SurfaceContact,
     grasp_matrix,
@@ -97,15 +98,44 @@ def surface_contacts(setup: Setup) -> tuple:
                  for pad in pad_frames(setup, g.pad_half_size))
 
 
+def believed_object(setup: Setup) -> ObjectModel:
+    """The object the full-model controller is given: the true one unless ``[controller]
+    object_mass_error`` or ``object_com_error`` say otherwise. A wrong mass scales the inertia
+    with it (a box of the same size, another density); a wrong CoM moves the controller's CoM
+    frame by the error (object axes) while the grasp points stay where they are on the object."""
+    c, true = setup.controller, setup.system.object
+    scale, e = 1.0 + c.object_mass_error, np.asarray(c.object_com_error, dtype=float)
+    if scale == 1.0 and not e.any():
+        return true
+    shift = np.eye(4)
+    shift[:3, 3] = -e  # the true CoM frame seen from the believed one
+    believed = ObjectModel()
+    believed.mass, believed.inertia = true.mass * scale, np.asarray(true.inertia) * scale
+    believed.grasp_a = shift @ np.asarray(true.grasp_a)
+    believed.grasp_b = shift @ np.asarray(true.grasp_b)
+    return believed
+
+
 class _FullModel:
-    """[Shahbazi] eqs. (8)-(16), (21) with the true object: ``bimanual.Controller``."""
+    """[Shahbazi] eqs. (8)-(16), (21) with the object of ``believed_object`` (by default the true
+    one): ``bimanual.Controller``. The controller tracks the CoM frame it believes in; it receives
+    the reference carried rigidly onto that frame (``offset``: its placement in the true CoM
+    frame), so both follow the same rigid motion. ``set_object`` gives it another object (online
+    identification) and moves the offset with it."""
 
     def __init__(self, setup: Setup):
         c = setup.controller
         cost = CostKind.TORQUE if c.cost == "torque" else CostKind.CONTACT_FORCE
         self.effort, limits = controller_torque_limits(setup)
         pads = surface_contacts(setup) if setup.grasp.friction_cones else (None, None)
-        self.ctrl = Controller(setup.system, cost=cost, kp=c.kp, kd=c.kd, posture_kp=c.posture_kp,
+        system = setup.system
+        self.true_object = system.object
+        believed = believed_object(setup)
+        if believed is not system.object:
+            system = copy_system(system)
+            system.object = believed
+        self.offset = self.placement_of(believed)
+        self.ctrl = Controller(system, cost=cost, kp=c.kp, kd=c.kd, posture_kp=c.posture_kp,
                                posture_kd=c.posture_kd, q_posture=np.asarray(setup.q0),
                                squeeze_des=list(c.squeeze_des) or None, torque_limits=limits,
                                contact_a=pads[0], contact_b=pads[1])
@@ -114,7 +144,19 @@ class _FullModel:
         self.stop_reason = ""
         self.extras = {}
 
+    def placement_of(self, obj: ObjectModel) -> np.ndarray | None:
+        """(4, 4) the CoM frame of ``obj`` in the true CoM frame; None when they coincide."""
+        X = np.asarray(self.true_object.grasp_a) @ np.linalg.inv(np.asarray(obj.grasp_a))
+        return None if np.allclose(X, np.eye(4), rtol=0.0, atol=1e-15) else X
+
+    def set_object(self, obj: ObjectModel) -> None:
+        """The controller's object from now on (``Controller.set_object``), and the offset."""
+        self.ctrl.set_object(obj)
+        self.offset = self.placement_of(obj)
+
     def step(self, s: PlantState, ref: tuple, _prev: PeriodRecord | None) -> np.ndarray:
+        if self.offset is not None:
+            ref = rigid_offset(*ref, self.offset)
         status = self.ctrl.try_step(s.q, s.v, *ref)
         c, k = self.ctrl, self.k
         if status == Status.INFEASIBLE:  # no torque within the limits: stop, say where

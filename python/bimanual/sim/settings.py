@@ -36,6 +36,8 @@ TDE_ACCELERATIONS = ("start_of_hold", "end_of_hold", "mean")
 PLANTS = ("pinocchio", "mujoco")
 INTEGRATORS = ("semi_implicit_euler", "rk4")
 CONTACT_MODELS = ("rigid", "surface")
+REACTIONS = ("report", "exclude_sensor", "model_free")
+IDENTIFICATION_SOURCES = ("sensors", "joints")
 CONTACT_CONES = ("pyramidal", "elliptic")
 CONTACT_CONDIMS = (3, 4, 6)
 TEMPORARY_WELDS = ("hands", "world")
@@ -77,6 +79,12 @@ class ControllerSettings:
     torque_limits: str = setting(
         "none", "N m", "joint torque limits (full model): none, urdf (the URDF's effort), or a "
         "list |tau_i| <= bound_i, one per joint", ("none", "urdf"), or_numbers=True)
+    object_mass_error: float = setting(
+        0.0, "", "the full-model controller's object mass relative to the true one, minus 1 "
+        "(-0.5: it believes the object half as heavy); the plant keeps the true object")
+    object_com_error: tuple = setting(
+        (0.0, 0.0, 0.0), "m", "the full-model controller's CoM minus the true CoM, object frame "
+        "(the grasp points stay where they are on the object)")
     model_free: ModelFreeSettings = setting(ModelFreeSettings(), "", "used when type = model_free")
 
 
@@ -165,3 +173,55 @@ class PlantSettings:
     step_s: float = setting(2.5e-4, "s", "fine integration step; must divide the control period")
     pinocchio: PinocchioPlantSettings = setting(PinocchioPlantSettings(), "", "used when type = pinocchio")
     mujoco: MujocoPlantSettings = setting(MujocoPlantSettings(), "", "used when type = mujoco")
+
+
+@dataclass(frozen=True)
+class MonitorSettings:
+    """What the controller knows about the forces beyond its model (``bimanual.sim.monitoring``):
+    the joint-side momentum observer, the fusion of the model's predicted grasp wrenches with the
+    wrist sensors, and the residual tests that detect and isolate sensor faults, pushes on the
+    object and changes of the held object. Its noise model is the sensors' datasheet ([sensors])
+    and the plant's stated imperfections ([plant]): the thresholds follow from them."""
+
+    enabled: bool = setting(False, "", "run the estimators and the residual tests (full model)")
+    reaction: str = setting(
+        "report", "", "what a detection changes: report only; exclude_sensor: a faulty wrist "
+        "sensor leaves the fusion and the object residual (the joint side stands in for it); "
+        "model_free: after a change of the object or a push, the model-free controller of eqs. "
+        "(17)-(20) takes over", REACTIONS)
+    false_alarm_probability: float = setting(
+        1e-7, "", "per control step and test: the chi-square threshold is its 1 - p quantile")
+    persistence: int = setting(3, "control periods", "consecutive steps over the threshold before "
+                               "a detection")
+    observer_gain: float = setting(100.0, "1/s", "bandwidth K of the momentum observer; the wrist "
+                                   "readings pass the same first-order filter before comparison")
+    fusion_process_noise: tuple = setting(
+        (0.5, 0.05), "N, N m", "the fusion's unexplained change of each grasp force and moment per "
+        "control period (its process noise q_abs)")
+    fusion_relative_noise: float = setting(
+        0.5, "", "the fusion's relative error of the model's predicted change per period (q_rel)")
+    jerk_density: float = setting(1e3, "rad^2/s^5", "the encoder state estimator's white-jerk "
+                                  "spectral density (sets its bandwidth)")
+
+
+@dataclass(frozen=True)
+class IdentificationSettings:
+    """Online identification of the held object's 10 inertial parameters by recursive least
+    squares on the object's wrench regressor (``bimanual.ObjectIdentifier``)."""
+
+    enabled: bool = setting(False, "", "identify the object while the run goes (full model)")
+    source: str = setting("sensors", "", "the grasp wrenches the regression uses: the wrist "
+                          "sensors (both needed), or the joints' momentum observer",
+                          IDENTIFICATION_SOURCES)
+    start_s: float = setting(0.1, "s", "first sample (the loop's transient excluded)")
+    forgetting: float = setting(1.0, "", "forgetting factor per sample, in (0, 1]; it forgets "
+                                "towards the prior")
+    prior_mass_std: float = setting(1.0, "kg", "prior std of the mass (around the controller's)")
+    prior_com_std: float = setting(0.1, "m", "prior std of each CoM coordinate")
+    prior_inertia_std: float = setting(0.05, "kg m^2", "prior std of each inertia entry")
+    update_model: bool = setting(True, "", "give the controller the identified object once it "
+                                 "has converged")
+    converged_mass_std: float = setting(0.01, "", "converged: the mass's posterior std relative "
+                                        "to the mass is below this")
+    converged_com_std: float = setting(0.002, "m", "converged: the identified CoM coordinates' "
+                                       "posterior std is below this")

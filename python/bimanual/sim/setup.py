@@ -9,7 +9,13 @@ from typing import Any
 import numpy as np
 
 from bimanual._core import SystemModel, TaskSpace
-from bimanual.sim.settings import ControllerSettings, GraspSettings, PlantSettings
+from bimanual.sim.settings import (
+    ControllerSettings,
+    GraspSettings,
+    IdentificationSettings,
+    MonitorSettings,
+    PlantSettings,
+)
 
 
 @dataclass
@@ -29,6 +35,8 @@ class Setup:
     controller: ControllerSettings = field(default_factory=ControllerSettings)
     plant: PlantSettings = field(default_factory=PlantSettings)
     grasp: GraspSettings = field(default_factory=GraspSettings)  #: welds, or pads and friction
+    monitor: MonitorSettings = field(default_factory=MonitorSettings)  #: fusion, residual tests
+    identification: IdentificationSettings = field(default_factory=IdentificationSettings)
     horizon_s: float = 1.0  #: simulated time [s]
     urdf: Path | None = None  #: the robot's URDF (MuJoCo builds its model from it); None: built in
     q_locked: dict = field(default_factory=dict)  #: locked joint -> value [rad or m]

@@ -279,6 +279,7 @@ def build(s: Scenario, short: bool = False, check_reach: bool = True):
     from bimanual.sim.trajectory import PiecewiseQuintic, SE3Quintic
 
     common = dict(name=s.name, controller=s.controller, plant=s.plant, grasp=s.grasp,
+                  monitor=s.monitor, identification=s.identification,
                   horizon_s=s.horizon(short), description=s.description)
     if s.planar:
         t = s.trajectory

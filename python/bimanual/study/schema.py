@@ -23,7 +23,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Dict, Iterator, Optional, Tuple
 
-from bimanual.sim.settings import ControllerSettings, GraspSettings, PlantSettings
+from bimanual.sim.settings import (
+    ControllerSettings,
+    GraspSettings,
+    IdentificationSettings,
+    MonitorSettings,
+    PlantSettings,
+)
 from bimanual.study.reader import (
     NONNEGATIVE,
     POSITIVE,
@@ -80,6 +86,20 @@ SETTINGS_DOMAINS = {
     "GraspSettings.f_max": POSITIVE,
     "GraspSettings.weld_release_s": NONNEGATIVE,
     "PlantSettings.step_s": POSITIVE,
+    "ControllerSettings.object_mass_error": between(-0.9, 10.0),
+    "MonitorSettings.false_alarm_probability": between(1e-15, 0.5),
+    "MonitorSettings.persistence": between(1, 1000),
+    "MonitorSettings.observer_gain": POSITIVE,
+    "MonitorSettings.fusion_process_noise": POSITIVE,
+    "MonitorSettings.fusion_relative_noise": NONNEGATIVE,
+    "MonitorSettings.jerk_density": POSITIVE,
+    "IdentificationSettings.start_s": NONNEGATIVE,
+    "IdentificationSettings.forgetting": between(0.5, 1.0),
+    "IdentificationSettings.prior_mass_std": POSITIVE,
+    "IdentificationSettings.prior_com_std": POSITIVE,
+    "IdentificationSettings.prior_inertia_std": POSITIVE,
+    "IdentificationSettings.converged_mass_std": POSITIVE,
+    "IdentificationSettings.converged_com_std": POSITIVE,
 }
 
 #: Keys of an earlier layout and where they are now.
@@ -181,6 +201,10 @@ class Scenario:
                                          required=True)
     controller: ControllerSettings = key(ControllerSettings(), "", "the controller")
     plant: PlantSettings = key(PlantSettings(), "", "the simulated robot and object")
+    monitor: MonitorSettings = key(MonitorSettings(), "", "force estimation beyond the model: "
+                                   "fusion with wrist sensors, fault and collision detection")
+    identification: IdentificationSettings = key(IdentificationSettings(), "", "online "
+                                                 "identification of the held object")
     run: RunSettings = key(RunSettings(), "", "the run")
     path: Optional[Path] = dataclasses.field(default=None, metadata={"key": False})  # the file read
     #: the overrides applied, ((key path, text), ...), named by the errors of ``build``
