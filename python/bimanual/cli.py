@@ -140,6 +140,21 @@ def _simulate(args: argparse.Namespace) -> int:
         studies = limits_studies(args.scenario, overrides, setup, summary, short=args.short)
         if studies:
             summary["limits_studies"] = studies
+        from bimanual.study import fusion_study, identification_study
+
+        if setup.identification.enabled:
+            with tqdm(total=len(identification_study.VARIANTS), desc="identification study",
+                      unit="run") as bar:
+                study = identification_study.identification_study(
+                    args.scenario, overrides, setup, log, summary, args.short, progress=bar.update)
+            if study:
+                summary["identification_study"] = study
+        if setup.monitor.enabled and not args.short:
+            with tqdm(total=len(fusion_study.grid()), desc="fusion sweep", unit="run") as bar:
+                sweep = fusion_study.fusion_sweep(args.scenario, overrides, setup,
+                                                  progress=bar.update)
+            if sweep:
+                summary["fusion_sweep"] = sweep
     horizon = min(setup.horizon_s, 2.0)
     if setup.plant.type == "mujoco" and not args.short and not args.no_study \
             and setup.grasp.contact == "rigid" \

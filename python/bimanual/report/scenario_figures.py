@@ -163,6 +163,9 @@ def write(summary: dict, log: Log, joint_names, out: Path, dpi: int, settle_s: f
     files = [fig_tracking(log, out, dpi), fig_torques(log, list(joint_names), out, dpi),
              fig_wrenches(log, out, dpi), fig_prediction_error(log, run, out, dpi),
              fig_squeeze_closure(log, run, out, dpi)]
+    from bimanual.report import monitoring_figures
+
+    files += monitoring_figures.write(log, run, out, dpi, summary)
     if "agreement_study" in summary:
         files.append(fig_weld_study(summary["agreement_study"]["rows"], settle_s, out, dpi,
                                     **(weld_grid or {})))

@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 
 from bimanual.report.limits_markdown import limits_section, studies_section
+from bimanual.report.monitoring_markdown import monitoring_section
 from bimanual.report.style import force_names, num, table, vec
 from bimanual.sim.log import Log
 from bimanual.sim.setup import Setup
@@ -161,5 +162,6 @@ def build(summary: dict, log: Log, setup: Setup, facts: dict, files: list[str],
     """The whole report.md of a scenario run."""
     return "\n".join([*header(summary, setup, facts), *setup_section(summary, log, setup, facts),
                       *results_section(summary), *limits_section(summary),
+                      *monitoring_section(summary),
                       *components_section(summary, log), *studies_section(summary),
                       *weld_study_section(summary, settle_s), *figures_section(summary, files)])

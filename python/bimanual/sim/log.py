@@ -46,6 +46,9 @@ class Log:
     wall_time_s: float = 0.0
     extras: dict = field(default_factory=dict)  #: the plants' PeriodRecord.extras, a list per key
     stopped: str = ""  #: why the run ended before its horizon ("": it did not)
+    #: per-run records of the monitor (``bimanual.sim.monitoring``): injected events, the
+    #: detections, the identification's summary
+    records: dict = field(default_factory=dict)
 
     @classmethod
     def empty(cls, n: int, nq: int, nv: int, nu: int, k: int, contact_names: tuple, **meta) -> "Log":

@@ -161,6 +161,48 @@ def limit_metrics(log: Log) -> dict:
     return out
 
 
+def _wrench_rms(err: np.ndarray) -> list:
+    """[force, moment] RMS of the per-step norms of (N, 2, 6) wrench errors over finite rows."""
+    e = err.reshape(len(err), -1, 6)
+    ok = np.all(np.isfinite(e), axis=(1, 2))
+    if not ok.any():
+        return [None, None]
+    f = np.linalg.norm(e[ok][:, :, :3], axis=2)
+    m = np.linalg.norm(e[ok][:, :, 3:], axis=2)
+    return [float(np.sqrt(np.mean(f ** 2))), float(np.sqrt(np.mean(m ** 2)))]
+
+
+def fusion_metrics(log: Log) -> dict:
+    """The force estimates against the plant's contact force (``bimanual.sim.monitoring``), from
+    ``SETTLE_S`` on, {} without the monitor: ``fused_force_error_rms`` with ``fused``, ``model``
+    and ``sensor`` entries, each [force N, moment N m] (RMS over the steps of the per-hand error
+    norms; the sensors' missing samples left out), and ``fusion_consistency``: the mean NEES of
+    the fused estimate (chi-square with 12 degrees of freedom when consistent), and the fraction
+    of steps whose NEES lies in that distribution's central 95 % interval."""
+    ex = log.extras
+    if "fused" not in ex:
+        return {}
+    from bimanual._core import chi_square_quantile
+
+    settled = log.t >= SETTLE_S
+    truth = log.lambda_end[settled]
+    out = {"fused_force_error_rms": {
+        "fused": _wrench_rms(np.asarray(ex["fused"])[settled] - truth),
+        "model": _wrench_rms(log.lambda_hat[settled] - log.lambda_after[settled]),
+        "sensor": _wrench_rms(np.asarray(ex["ft_measured"])[settled] - truth)
+        if "ft_measured" in ex else [None, None]}}
+    nees = np.asarray(ex.get("fusion_nees", []), dtype=float)
+    if nees.size:
+        nees = nees[settled]
+        dof = 2 * log.k
+        lo, hi = chi_square_quantile(dof, 0.025), chi_square_quantile(dof, 0.975)
+        out["fusion_consistency"] = {
+            "nees_mean": float(np.mean(nees)), "dof": dof,
+            "fraction_within_95": float(np.mean((nees >= lo) & (nees <= hi))),
+            "interval_95": [float(lo), float(hi)]}
+    return out
+
+
 def run_summary(log: Log) -> dict:
     """The ``run`` record of a scenario's summary.json."""
     out = {
@@ -191,4 +233,14 @@ def run_summary(log: Log) -> dict:
     out["end_of_hold"] = {k: end[k] for k in keys}
     out.update(grasp_metrics(log))
     out.update(limit_metrics(log))
+    out.update(fusion_metrics(log))
+    rec = log.records
+    if "events" in rec:
+        from bimanual.sim.monitoring import match_detections
+
+        out.update(match_detections(rec["injected"], rec["events"], float(log.t[-1]) + 1.0 /
+                                    log.control_rate_hz if len(log.t) else 0.0))
+        out["reaction"] = rec.get("reaction")
+    if "identification" in rec:
+        out["identification"] = rec["identification"]
     return out

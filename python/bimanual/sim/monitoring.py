@@ -1,0 +1,409 @@
+"""What the controller knows about the forces beyond its model: the estimators of issue 12 in the
+closed loop (``[monitor]``, ``[identification]``).
+
+Every equation is the core's (``bimanual._core``); this module only wires them to the run's
+signals, in the order a real controller would see them. At each control instant t_(k+1), after
+the plant held tau_k:
+
+1. the encoders' reading (``[sensors]`` encoder_noise, encoder_resolution) goes through the
+   ``JointStateEstimator``: (q, qdot, qddot) estimates; the controller reads (q, qdot) from it;
+2. the ``MomentumObserver`` of the arms (De Luca and Mattone 2005) turns (q, qdot, tau_k) into the
+   external joint torque and the joint side's grasp wrenches lambda_j, which use no object model;
+3. the wrist readings y (``bimanual.sim.sensors``: noise, bias, latency, faults) pass through the
+   observer's own first-order filter, so y_f and lambda_j are comparable (lambda_j delayed by the
+   sensors' stated latency);
+4. the ``WrenchFusion`` Kalman filter predicts with the change of the controller's predicted
+   wrenches lambda_hat and corrects with the trusted sensors: the fused estimate of the wrench at
+   t_(k+1)^- (the plant's ``lambda_end`` of period k, its truth);
+5. the object's motion from the arms (``ObjectMotion``: the believed CoM frame, fixed on the
+   object) gives the regressor Y of the object's 10 inertial parameters; the wrench the hands
+   apply on the object w (from the trusted sensors, the joint side where a sensor is not trusted)
+   and Y feed the ``WrenchMonitor`` (sensor faults, pushes, object changes) and the
+   ``ObjectIdentifier`` (recursive least squares);
+6. the decisions become events (``events``), and the reaction of ``[monitor] reaction`` is applied
+   before the next step.
+
+The noise model of the tests is what the sensors' datasheet and the plant's stated imperfections
+say ([sensors], [plant]): sensor noise, the encoders' noise and resolution through the state
+estimator's stationary std, torque noise, joint friction as a bound, the sensors' latency. No
+number of a run enters a threshold.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from bimanual._core import (
+    EncoderModel,
+    FirstOrderFilter,
+    JointStateEstimator,
+    MomentumObserver,
+    ObjectIdentifier,
+    ObjectMotion,
+    WrenchFusion,
+    WrenchMonitor,
+    object_regressor,
+    object_wrench_on_object,
+    stationary_residual_variance,
+)
+
+#: Sensor fault kinds, object event kinds as the monitor names them.
+SENSOR_NAMES = ("a", "b")
+
+
+def _per_joint(value, nv: int) -> np.ndarray:
+    v = np.asarray(value, dtype=float).ravel()
+    if v.size == 0:
+        return np.zeros(nv)
+    return np.full(nv, float(v[0])) if v.size == 1 else v
+
+
+@dataclass
+class Event:
+    """One decision of the monitor."""
+
+    kind: str  #: "sensor_fault", "external_wrench", "object_change"
+    source: str  #: "sensor_a", "sensor_b", "object"
+    detected_s: float  #: the control instant that decided [s]
+    onset_s: float  #: the first sample of the residual that decided [s]
+    detail: dict = field(default_factory=dict)
+
+    def as_dict(self) -> dict:
+        return {"kind": self.kind, "source": self.source, "detected_s": self.detected_s,
+                "onset_s": self.onset_s, **self.detail}
+
+
+class Monitoring:
+    """The estimators and tests of one run (see the module docstring)."""
+
+    def __init__(self, setup, believed_object, period: float):
+        from bimanual.sim.settings import SensorSettings
+
+        self.setup, self.period = setup, float(period)
+        system, mon = setup.system, setup.monitor
+        sens = getattr(setup, "sensors", None) or SensorSettings()
+        self.sens, self.plant_settings = sens, setup.plant
+        self.k, self.nv = setup.k, system.nv
+        if self.k != 6:
+            from bimanual._core import InvalidArgumentError
+
+            raise InvalidArgumentError("[monitor] enabled: expected a spatial system (k = 6); "
+                                       "the object's regressor has 10 spatial parameters")
+        k = self.k
+        self.has_sensor = np.array([sens.wrists in ("a", "both"), sens.wrists in ("b", "both")])
+        self.encoders = JointStateEstimator(self.nv, self.period, EncoderModel(
+            noise=sens.encoder_noise, resolution=sens.encoder_resolution,
+            jerk_density=mon.jerk_density))
+        self.observer = MomentumObserver(system, mon.observer_gain, self.period)
+        self.filter = FirstOrderFilter(mon.observer_gain, self.period, 2 * k)
+        self.filter_Y = FirstOrderFilter(mon.observer_gain, self.period, 60)
+        self.noise = np.tile(np.r_[np.full(3, sens.noise_force), np.full(3, sens.noise_moment)], 2)
+        floor = 1e-6  # a noiseless sensor still gets a positive variance (rounding of the readings)
+        self.noise = np.maximum(self.noise, floor)
+        qf, qm = mon.fusion_process_noise
+        self.fusion = WrenchFusion(k=k, force_noise=max(sens.noise_force, floor),
+                                   moment_noise=max(sens.noise_moment, floor), q_abs_force=qf,
+                                   q_abs_moment=qm, q_rel=mon.fusion_relative_noise,
+                                   period=self.period)
+        self.monitor = WrenchMonitor(k=k, period=self.period, alpha=mon.false_alarm_probability,
+                                     persistence=mon.persistence, force_range=sens.range_force,
+                                     moment_range=sens.range_moment)
+        # the identification's and the tests' frame: the believed CoM frame at the start, fixed
+        # on the object (rigidly attached to hand a)
+        self.prior = believed_object
+        self.motion = ObjectMotion(system, np.linalg.inv(np.asarray(believed_object.grasp_a)))
+        self.gravity = np.asarray(system.gravity, dtype=float)
+        ident = setup.identification
+        self.identifier = None
+        if ident.enabled:
+            self.identifier = ObjectIdentifier(
+                believed_object, forgetting=ident.forgetting, force_noise=max(sens.noise_force, 0.05),
+                moment_noise=max(sens.noise_moment, 0.005), prior_mass_std=ident.prior_mass_std,
+                prior_com_std=ident.prior_com_std, prior_inertia_std=ident.prior_inertia_std)
+        # the joint side's error model: encoder noise through the estimator, torque noise,
+        # joint friction (a bound), the torque's change over the delay
+        c = float(stationary_residual_variance(np.full(1, mon.observer_gain), self.period, 1.0)[0])
+        self.c_filter = c  # variance of the filter's output for unit white input
+        self.sigma_v = float(self.encoders.stationary_std[1])
+        self.coulomb = _per_joint(setup.plant.joint_friction_coulomb, self.nv)
+        self.viscous = _per_joint(setup.plant.joint_friction_viscous, self.nv)
+        self.latency_steps = int(round(sens.latency_s / self.period))
+        self.lambda_j_history = []
+        self.excluded = np.zeros(2, dtype=bool)
+        self.events: list[Event] = []
+        self._seen_sensor = [False, False]
+        self._seen_object = (0, "none")
+        self.lambda_hat_prev = None
+        self.tau_prev = None
+        self.started = False
+        self.switch_to_model_free = False
+        self.model_updates: list[dict] = []
+
+    # --- the controller's view of the state ----------------------------------------------------
+    def reset(self, q: np.ndarray) -> None:
+        self.encoders.reset(q)
+        self.observer.reset(q, np.zeros(self.nv))
+        self.filter.reset(np.zeros(2 * self.k))
+        self.started = False
+
+    def estimated_state(self):
+        """(q, qdot, qddot) of the encoders' estimator."""
+        e = self.encoders
+        return np.array(e.q), np.array(e.v), np.array(e.a)
+
+    # --- one control instant -------------------------------------------------------------------
+    def after_hold(self, t: float, q_measured: np.ndarray, tau: np.ndarray,
+                   lambda_hat: np.ndarray, y: np.ndarray | None, hand_points) -> dict:
+        """The estimators at t = t_(k+1) (see the module docstring). ``y`` (2, k) the wrist
+        readings (NaN: the sample did not arrive); ``lambda_hat`` (2, k) the controller's
+        prediction for the period that just ended; ``hand_points`` the grasp points (2, 3) at the
+        estimated q. Returns the log's entries of this instant."""
+        k = self.k
+        self.encoders.update(q_measured)
+        q, v, a = self.estimated_state()
+        self.observer.update(q, v, tau)
+        lam_j = np.array(self.observer.lambda_estimate)  # (2k)
+        self.lambda_j_history.append(lam_j)
+        if len(self.lambda_j_history) > self.latency_steps + 1:
+            self.lambda_j_history.pop(0)
+        lam_j_cmp = self.lambda_j_history[0]  # delayed by the sensors' latency
+        # wrist readings
+        have = self.has_sensor.copy()
+        yv = np.full(2 * k, np.nan) if y is None else np.asarray(y, dtype=float).ravel()
+        missing = ~have | np.array([not np.all(np.isfinite(yv[i * k:(i + 1) * k])) for i in range(2)])
+        y_in = np.where(np.isfinite(yv), yv, 0.0)
+        yf = np.array(self.filter.value)
+        fill = yf.copy() if self.started else lam_j_cmp.copy()
+        for i in range(2):  # a missing sample holds the filter's input at its last output
+            if missing[i]:
+                y_in[i * k:(i + 1) * k] = fill[i * k:(i + 1) * k]
+        if not self.started:
+            self.filter.reset(np.where(np.repeat(missing, k), lam_j_cmp, y_in))
+        yf = np.array(self.filter.update(y_in))
+        # fusion: predict with the model's change, correct with the trusted sensors
+        lh = np.asarray(lambda_hat, dtype=float).ravel()
+        trusted = ~missing & ~self.excluded
+        if not self.started:
+            x0 = np.where(np.repeat(trusted, k), y_in, lh)
+            self.fusion.reset(x0, np.diag(np.square(self.noise)))
+        self.fusion.predict(lh)
+        self.fusion.update(y_in, [bool(trusted[0]), bool(trusted[1])])
+        fused = np.array(self.fusion.state)
+        # the object's motion and regressor, through the same filter as lambda_j (F(Y) pi = F(Y pi)
+        # for constant parameters)
+        m = self.motion.compute(q, v, a)
+        Y = np.asarray(object_regressor(m.R, m.v_lin, m.omega, m.a_lin, m.alpha, self.gravity))
+        if not self.started:
+            self.filter_Y.reset(Y.ravel())
+        Yf = np.asarray(self.filter_Y.update(Y.ravel())).reshape(6, 10)
+        p_a, p_b = hand_points
+        A = self._wrench_map(p_a, p_b, m.R, m.p)  # (6, 2k): lambda -> the hands' wrench on the object
+        # The object residual uses the joint side alone, so that a sensor fault cannot look like
+        # an object event; the sensors are tested against the same joint side.
+        Sigma_j, b_j = self._joint_covariance(q, v, tau)
+        w_j = A @ lam_j
+        Sigma_w = A @ (Sigma_j + np.diag(np.square(b_j))) @ A.T
+        Sigma_y = np.diag(np.square(self.noise) * self.c_filter)
+        self.monitor.update(t=t, y=y_in, y_filtered=yf, missing=[bool(missing[0]), bool(missing[1])],
+                            Sigma_y=Sigma_y, lambda_j=lam_j_cmp, Sigma_j=Sigma_j, b_j=b_j,
+                            object_valid=self.started, Y=Yf, w=w_j, Sigma_w=Sigma_w, R=m.R)
+        use_sensor = ~missing & ~self.excluded & ~np.array([self.monitor_faulty(i) for i in range(2)])
+        out = {"fused": fused.reshape(2, k), "fused_std": np.sqrt(np.diag(np.asarray(
+            self.fusion.covariance))).reshape(2, k), "lambda_joint": lam_j.reshape(2, k),
+            "q_estimated": q, "v_estimated": v}
+        self._events(t)
+        st = self.monitor.state
+        out.update({"stat_sensor": np.array([s.statistic for s in st.sensors]),
+                    "stat_object": float(st.d_o), "threshold_sensor": float(st.threshold_sensor),
+                    "threshold_object": float(st.threshold_object),
+                    "sensor_excluded": self.excluded.copy()})
+        if self.identifier is not None:
+            lam_w = yf if self.setup.identification.source == "sensors" else lam_j
+            out.update(self._identify(t, Yf, A @ lam_w, use_sensor))
+        self.started = True
+        return out
+
+    def monitor_faulty(self, i: int) -> bool:
+        return bool(self.monitor.state.sensors[i].faulty)
+
+    # --- covariances -------------------------------------------------------------------------
+    def _joint_torque_covariance(self, v: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(Sigma (nv, nv) of the observer's residual noise, b (nv) the bound of its model error):
+        torque noise and encoder noise through the observer's filter; friction and the torque's
+        change over the delay as a bound."""
+        K = self.setup.monitor.observer_gain
+        sig_tau = self.plant_settings.torque_noise
+        var = np.full(self.nv, self.c_filter * sig_tau ** 2)
+        M = np.asarray(self.observer.mass_matrix)
+        S_enc = (K * self.sigma_v) ** 2 * (M @ M.T)  # r = K (M v - ...): v's noise enters directly
+        bound = self.coulomb + self.viscous * (np.abs(v) + 3 * self.sigma_v)
+        if self.plant_settings.torque_delay_s > 0 and self.tau_prev is not None:
+            rate = np.abs(np.asarray(tau) - self.tau_prev) / self.period
+            bound = bound + rate * self.plant_settings.torque_delay_s
+        self.tau_prev = np.array(tau, dtype=float)
+        return np.diag(var) + S_enc, bound
+
+    def _joint_covariance(self, q, v, tau):
+        """(Sigma_j (2k, 2k), b_j (2k)) of lambda_j: its noise covariance and the bound of its
+        model error (friction, the torque's change over the delay) on each axis."""
+        S, bound = self._joint_torque_covariance(v, tau)
+        Sj = np.asarray(self.observer.lambda_covariance(S))
+        C = np.asarray(self.observer.lambda_map)  # (2k, nv) (J^T)^+
+        b = np.abs(C) @ bound
+        return Sj, b
+
+    def _wrench_map(self, p_a, p_b, R, p) -> np.ndarray:
+        """(6, 2k) the linear map lambda -> w of ``object_wrench_on_object``, column by column."""
+        k = self.k
+        A = np.empty((6, 2 * k))
+        e = np.eye(2 * k)
+        for j in range(2 * k):
+            A[:, j] = object_wrench_on_object(e[j, :k], e[j, k:], p_a, p_b, R, p)
+        return A
+
+    # --- decisions ---------------------------------------------------------------------------
+    def _events(self, t: float) -> None:
+        st = self.monitor.state
+        for i, s in enumerate(st.sensors):
+            if s.faulty and not self._seen_sensor[i]:
+                self._seen_sensor[i] = True
+                self.events.append(Event("sensor_fault", f"sensor_{SENSOR_NAMES[i]}", t,
+                                         float(s.onset_time), {"fault": str(s.kind)}))
+                if self.setup.monitor.reaction == "exclude_sensor":
+                    self.excluded[i] = True
+        o = st.object
+        key = (st.event_count, str(o.kind))
+        if str(o.kind) != "none" and key != self._seen_object and np.isfinite(o.detected_time) \
+                and not any(e.source == "object" and e.onset_s == float(o.start_time) for e in self.events):
+            self._seen_object = key
+            detail = {"event": str(o.kind)}
+            if str(o.kind) == "external_wrench":
+                detail.update(force_n=float(o.force_norm), direction=np.asarray(o.direction).tolist())
+            else:
+                detail.update(mass_change_kg=float(o.dm))
+            self.events.append(Event(str(o.kind), "object", t, float(o.start_time), detail))
+            if self.setup.monitor.reaction == "model_free":
+                self.switch_to_model_free = True
+
+    # --- identification ------------------------------------------------------------------------
+    def _identify(self, t, Y, w, use_sensor) -> dict:
+        ident, idf = self.setup.identification, self.identifier
+        if t >= ident.start_s and (ident.source == "joints" or np.all(use_sensor)):
+            idf.update(Y, w)
+        est = np.asarray(idf.consistent_estimate)
+        rep = idf.excitation
+        mass = float(est[0])
+        com = est[1:4] / mass
+        out = {"ident_mass": mass, "ident_com": com, "ident_mass_std": float(rep.mass_std),
+               "ident_com_std": np.asarray(rep.com_std)}
+        converged = (rep.mass_identified and rep.mass_std < ident.converged_mass_std * mass
+                     and all(s < ident.converged_com_std for s, ok in
+                             zip(np.asarray(rep.com_std), rep.com_identified) if ok))
+        out["ident_converged"] = bool(converged)
+        if converged and ident.update_model and not self.model_updates:
+            self.model_updates.append({"t_s": t, "object": idf.object_model(self.prior)})
+        return out
+
+
+# --- what was injected, for the run's summary ---------------------------------------------------
+#: A detection counts for an injected event when it comes at most this late [s]; later ones are
+#: false alarms (the issue's bar is 50 ms; the window only pairs detections with events).
+MATCH_WINDOW_S = 1.0
+
+
+def injected_events(setup) -> list[dict]:
+    """The faults and events the scenario injects: kind, source, time [s] (and until [s])."""
+    sens, plant = getattr(setup, "sensors", None), setup.plant
+    out = []
+    if sens is not None and sens.wrists != "none":
+        if sens.fault_kind != "none" and np.isfinite(sens.fault_time_s):
+            fitted = sens.wrists in (sens.fault_sensor, "both")
+            if fitted:
+                out.append({"kind": "sensor_fault", "source": f"sensor_{sens.fault_sensor}",
+                            "fault": sens.fault_kind, "time_s": float(sens.fault_time_s)})
+        if np.isfinite(sens.dropout_start_s):
+            for i in SENSOR_NAMES:
+                if sens.wrists in (i, "both"):
+                    out.append({"kind": "sensor_fault", "source": f"sensor_{i}", "fault": "dropout",
+                                "time_s": float(sens.dropout_start_s)})
+    if np.isfinite(plant.push_time_s) and np.any(np.asarray(plant.push_force) != 0):
+        out.append({"kind": "external_wrench", "source": "object", "time_s": float(plant.push_time_s),
+                    "until_s": float(plant.push_time_s + plant.push_duration_s),
+                    "force_n": np.asarray(plant.push_force, dtype=float).tolist()})
+    if np.isfinite(plant.mass_change_time_s) and plant.mass_change_kg != 0:
+        out.append({"kind": "object_change", "source": "object",
+                    "time_s": float(plant.mass_change_time_s),
+                    "mass_change_kg": float(plant.mass_change_kg)})
+    return sorted(out, key=lambda e: e["time_s"])
+
+
+def match_detections(injected: list[dict], events: list[dict], horizon_s: float) -> dict:
+    """``detections``: per injected event (within the run), the first detection of the same
+    kind from its time on (within ``MATCH_WINDOW_S``): its time, latency and isolated source, and
+    whether the kind and source are right; ``false_alarms``: the detections no injected event
+    explains (the wrong kind or source, or no event before them)."""
+    used = set()
+    detections = []
+    for e in injected:
+        if e["time_s"] > horizon_s:
+            continue
+        cands = [(j, d) for j, d in enumerate(events) if j not in used
+                 and e["time_s"] - 1e-9 <= d["detected_s"] <= e["time_s"] + MATCH_WINDOW_S]
+        same = [(j, d) for j, d in cands if d["kind"] == e["kind"]]
+        pick = same[0] if same else (cands[0] if cands else None)
+        row = {**e, "injected_s": e["time_s"], "detected_s": None, "latency_s": None,
+               "isolated_source": None, "detected_kind": None, "attributed": False}
+        row.pop("time_s")
+        if pick is not None:
+            j, d = pick
+            used.add(j)
+            row.update(detected_s=d["detected_s"], latency_s=d["detected_s"] - e["time_s"],
+                       isolated_source=d["source"], detected_kind=d["kind"],
+                       attributed=bool(d["kind"] == e["kind"] and d["source"] == e["source"]),
+                       detail={k: v for k, v in d.items()
+                               if k not in ("kind", "source", "detected_s")})
+        detections.append(row)
+    false = [d for j, d in enumerate(events) if j not in used]
+    return {"detections": detections, "false_alarms": len(false), "false_alarm_events": false}
+
+
+def identification_summary(monitoring: "Monitoring", true_object, t: np.ndarray,
+                           mass: np.ndarray) -> dict:
+    """The ``identification`` record of summary.json: the true and estimated mass, the CoM's
+    error [m] (all axes, and the axes the motion excited), the inertia's relative error (about
+    the CoM, Frobenius norm), the time after which the mass stays within 5 % of the true one, and
+    when the controller was given the identified object. ``t`` (N) and ``mass`` (N) the
+    estimate's history."""
+    from bimanual._core import parameters_from_object
+
+    idf = monitoring.identifier
+    X = np.asarray(true_object.grasp_a) @ np.linalg.inv(np.asarray(monitoring.prior.grasp_a))
+    truth = np.asarray(parameters_from_object(true_object, X))  # in the reference frame
+    est = np.asarray(idf.consistent_estimate)
+    rep = idf.excitation
+    c_true, c_est = truth[1:4] / truth[0], est[1:4] / est[0]
+    excited = np.asarray(rep.com_identified, dtype=bool)
+    est_obj = idf.object_model(monitoring.prior)
+    I_true, I_est = np.asarray(true_object.inertia), np.asarray(est_obj.inertia)
+    within = np.abs(np.asarray(mass) - truth[0]) <= 0.05 * truth[0]
+    bad = np.flatnonzero(~within)
+    if not within.any():
+        t5 = None
+    elif bad.size == 0:
+        t5 = float(t[0])
+    else:
+        t5 = float(t[bad[-1] + 1]) if bad[-1] + 1 < len(t) else None
+    upd = monitoring.model_updates
+    return {"mass_true_kg": float(truth[0]), "mass_estimated_kg": float(est[0]),
+            "mass_error_pct": float(100 * abs(est[0] - truth[0]) / truth[0]),
+            "com_error_m": float(np.linalg.norm(c_est - c_true)),
+            "com_error_excited_m": float(np.linalg.norm((c_est - c_true)[excited])) if excited.any() else None,
+            "com_excited_axes": [a for a, e in zip("xyz", excited) if e],
+            "com_true_m": c_true.tolist(), "com_estimated_m": c_est.tolist(),
+            "inertia_error_relative": float(np.linalg.norm(I_est - I_true) / np.linalg.norm(I_true)),
+            "mass_within_5pct_from_s": t5,
+            "model_updated_at_s": float(upd[0]["t_s"]) if upd else None,
+            "information_eigenvalues": np.asarray(rep.information_eigenvalues).tolist(),
+            "samples": int(rep.samples)}
