@@ -236,7 +236,7 @@ def run_summary(log: Log) -> dict:
     out.update(fusion_metrics(log))
     rec = log.records
     if "events" in rec:
-        from bimanual.sim.monitoring import match_detections
+        from bimanual.sim.events import match_detections
 
         out.update(match_detections(rec["injected"], rec["events"], float(log.t[-1]) + 1.0 /
                                     log.control_rate_hz if len(log.t) else 0.0))
