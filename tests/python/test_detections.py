@@ -1,6 +1,5 @@
 """The run summary's pairing of detections with injected events (bimanual.sim.monitoring)."""
 
-import pytest
 
 
 from bimanual.sim.events import MATCH_WINDOW_S, match_detections  # noqa: E402

@@ -7,7 +7,6 @@ chi-square 95 % interval)."""
 
 from __future__ import annotations
 
-import numpy as np
 
 from bimanual.sim import metrics, run
 from bimanual.study import scenario
