@@ -1,8 +1,6 @@
-"""The run summary's pairing of detections with injected events (bimanual.sim.monitoring)."""
+"""The run summary's pairing of detections with injected events (bimanual.sim.events)."""
 
-
-
-from bimanual.sim.events import MATCH_WINDOW_S, match_detections  # noqa: E402
+from bimanual.sim.events import MATCH_WINDOW_S, match_detections
 
 INJECTED = [
     {"kind": "sensor_fault", "source": "sensor_b", "fault": "bias_jump", "time_s": 1.0},
