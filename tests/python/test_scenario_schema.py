@@ -317,7 +317,11 @@ def _toml_value(v) -> str:
 def test_an_override_of_an_unknown_key_names_the_override():
     message = error_of(doc_of(BAXTER), BAXTER, ["plant.stepp=1"])
     assert message == (f"{BAXTER}: override 'plant.stepp=1': [plant] stepp: unknown key (did you "
-                       f"mean 'step_s'?); expected one of ['type', 'step_s', 'pinocchio', 'mujoco']")
+                       f"mean 'step_s'?); expected one of ['type', 'step_s', "
+                       f"'joint_friction_coulomb', 'joint_friction_viscous', 'torque_delay_s', "
+                       f"'torque_noise', 'seed', 'push_time_s', 'push_duration_s', 'push_force', "
+                       f"'push_profile', 'mass_change_time_s', 'mass_change_kg', "
+                       f"'mass_change_offset', 'pinocchio', 'mujoco']")
     assert "override 'plant.pinocchio.weld_solref=[0.001, 1.0]': [plant.pinocchio] weld_solref" in \
         error_of(doc_of(BAXTER), BAXTER, ["plant.pinocchio.weld_solref=[0.001, 1.0]"])
     assert "override 'name.x=1': [name] is 'baxter_box', not a table" in \

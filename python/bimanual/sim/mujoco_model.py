@@ -14,7 +14,16 @@ The model is built from the scenario's URDF (robot and controller share only the
   anything (contype = conaffinity = 0): no self-collisions;
 - the object is a free body at its CoM with the object's mass and inertia; a site on each hand at
   the grasp frame and a site on the object at each grasp placement;
-- one ``motor`` actuator (gear 1, unlimited) per free joint: the controller's torque.
+- one ``motor`` actuator (gear 1, unlimited) per free joint: the controller's torque;
+- a six-axis force/torque sensor at each wrist: a site ``ft_a`` / ``ft_b`` at the frame of the
+  body beyond the sensor (``[sensors] ft_link_a/b``; by default the first body on the path from
+  the hand's body towards the root whose parent has a joint: Baxter's ``*_hand_link``, which
+  carries the gripper base, the fingers and the grasp frame; the planar system's last link), and
+  a ``force`` and a ``torque`` sensor on it (``ft_a_force``, ``ft_a_torque``). Welds and pads
+  attach beyond it (to the hand's body or a body fixed to it). ``bimanual.sim.mujoco_plant``
+  turns the reading into lambda_i;
+- the plant's imperfections ([plant]): joint Coulomb friction (``frictionloss``) and viscous
+  friction added to the joints' damping; the controller's model knows neither.
 
 How the hands hold the object ([grasp] contact):
 
@@ -41,7 +50,7 @@ import pinocchio as pin
 
 from bimanual._core import InvalidArgumentError, TaskSpace
 from bimanual.sim.pads import pad_frames
-from bimanual.sim.settings import GraspSettings, MujocoPlantSettings
+from bimanual.sim.settings import GraspSettings, MujocoPlantSettings, PlantSettings, SensorSettings
 from bimanual.sim.spatial import quaternion_wxyz
 from bimanual.systems import example_robot_data_dir, to_pinocchio
 
@@ -207,11 +216,56 @@ def add_weld(spec, name: str, objtype, name1: str, name2: str, solref, solimp):
     return eq
 
 
+def per_joint(values, n: int, name: str) -> np.ndarray:
+    """(n) a setting given as nothing (0), one number for every joint, or one number per joint."""
+    values = np.asarray(values, dtype=float).reshape(-1)
+    if values.size not in (0, 1, n):
+        raise InvalidArgumentError(f"{name}: expected one number or {n} (one per joint), got "
+                                   f"{values.size}")
+    values = np.zeros(n) if values.size == 0 else np.broadcast_to(values, (n,)).copy()
+    if not np.all(np.isfinite(values)) or np.any(values < 0):
+        raise InvalidArgumentError(f"{name}: expected finite numbers >= 0, got {values.tolist()}")
+    return values
+
+
+def ft_body(spec, hand_body, link: str, tag: str):
+    """The body beyond wrist sensor ``tag``: the link named ``link``, which must be the hand's
+    body or one of its ancestors; empty: the first body from the hand's towards the root whose
+    parent has a joint (see the module docstring)."""
+    chain, b = [], hand_body
+    while b is not None and b.name != "world":
+        chain.append(b)
+        b = b.parent
+    if link:
+        for b in chain:
+            if b.name == link:
+                return b
+        raise InvalidArgumentError(f"[sensors] ft_link_{tag}: expected a body on the path from "
+                                   f"hand {tag}'s body to the root {[c.name for c in chain]}, got "
+                                   f"{link!r}")
+    b = hand_body
+    while b.parent is not None and b.parent.name != "world" and not b.parent.joints:
+        b = b.parent
+    return b
+
+
+def _add_ft_sensor(spec, body, tag: str) -> None:
+    _site(body, f"ft_{tag}", rgba=[0.2, 0.7, 0.2, 1.0])  # the body's frame: the joint to its parent
+    for kind in ("force", "torque"):
+        sensor = spec.add_sensor()
+        sensor.name = f"ft_{tag}_{kind}"
+        sensor.type = int(getattr(mujoco.mjtSensor, f"mjSENS_{kind.upper()}"))
+        sensor.objtype, sensor.objname = int(mujoco.mjtObj.mjOBJ_SITE), f"ft_{tag}"
+
+
 def build_spec(setup, step_s: float, m: MujocoPlantSettings | None = None,
-               sticks: bool = True) -> "mujoco.MjSpec":
+               sticks: bool = True, plant: PlantSettings | None = None) -> "mujoco.MjSpec":
     """The MuJoCo model of ``setup`` (a ``bimanual.sim.setup.Setup``; its ``grasp`` chooses welds or
-    pads) with the plant settings ``m``, see the module docstring."""
+    pads, its ``sensors`` the wrist sensors' bodies) with the plant settings ``m`` and the joint
+    friction of ``plant`` (default: the setup's), see the module docstring."""
     m = m if m is not None else MujocoPlantSettings()
+    plant = plant if plant is not None else (getattr(setup, "plant", None) or PlantSettings())
+    sensors = getattr(setup, "sensors", None) or SensorSettings()
     grasp = getattr(setup, "grasp", None) or GraspSettings()
     surface = grasp.contact == "surface"
     system = setup.system
@@ -239,11 +293,15 @@ def build_spec(setup, step_s: float, m: MujocoPlantSettings | None = None,
         j.armature, j.frictionloss, j.limited, j.actfrclimited = 0.0, 0.0, _OFF, _OFF
     for g in spec.geoms:
         g.contype, g.conaffinity = 0, 0
+    n = len(system.joint_names)
     damping = np.asarray(system.damping, dtype=float)  # (nv), 1-DoF joints
+    viscous = per_joint(plant.joint_friction_viscous, n, "joint_friction_viscous")  # [N m s/rad]
+    coulomb = per_joint(plant.joint_friction_coulomb, n, "joint_friction_coulomb")  # (nv) [N m]
     for i, jn in enumerate(system.joint_names):
         if spec.joint(jn) is None:
             raise InvalidArgumentError(f"joint {jn!r}: not in the MuJoCo model of {setup.urdf}")
-        spec.joint(jn).damping = np.array([damping[i], 0.0, 0.0])
+        spec.joint(jn).damping = np.array([damping[i] + viscous[i], 0.0, 0.0])
+        spec.joint(jn).frictionloss = float(coulomb[i])
         act = spec.add_actuator()
         act.name, act.target, act.trntype = f"motor_{jn}", jn, int(mujoco.mjtTrn.mjTRN_JOINT)
         act.gear[0] = 1.0
@@ -263,6 +321,7 @@ def build_spec(setup, step_s: float, m: MujocoPlantSettings | None = None,
                                        "of that name")
         _site(body, f"hand_{tag}", placement, rgba=[0.9, 0.2, 0.2, 1.0])
         hands[tag] = (body, np.eye(4) if placement is None else np.asarray(placement))
+        _add_ft_sensor(spec, ft_body(spec, body, getattr(sensors, f"ft_link_{tag}"), tag), tag)
     obj = system.object
     ga, gb = np.asarray(obj.grasp_a), np.asarray(obj.grasp_b)
     ob = spec.worldbody.add_body()

@@ -37,6 +37,39 @@ while it is active. Each ``PeriodRecord.extras`` holds, at the end of the hold (
   0.24 mm in a pad's frame;
 - ``dropped`` (bool): since the release, a pad has had no contact point with the object at some
   plant step (latched).
+
+Wrist force/torque sensors (``bimanual.sim.mujoco_model``): MuJoCo's ``force`` and ``torque``
+sensors on site s_i report ``cfrc_int`` of the site's body B_i moved to the site, in site axes:
+the wrench (f_s, t_s) that the wrist applies on the subtree S_i beyond the sensor (the sign is
+checked against the weld wrench in the tests). Newton-Euler for S_i gives what the object applies
+on hand i, the reading compensated for the weight and inertia of the hand beyond the sensor:
+
+    w_S = sum_{b in S_i} ( I_b a_b + v_b x* (I_b v_b) )    (com-based: about c = subtree_com of
+                                                             the root, world axes)
+    f_i = F(w_S) - R_s f_s
+    m_i = M(w_S) + (c - p_i) x F(w_S) - ( R_s t_s + (p_s - p_i) x R_s f_s )
+
+with MuJoCo's body inertias I_b (``cinert``), velocities v_b (``cvel``) and accelerations a_b
+(``cacc``, from ``mj_rnePostConstraint``, which the sensors trigger; its world acceleration is -g,
+so I_b a_b holds the weight), R_s, p_s the site's frame and p_i grasp point i. This is lambda_i
+(planar rows (f_x, f_y, m_z)); ``PeriodRecord.extras["ft_ideal"]`` (2, k) holds it at t_(k+1).
+The driver's errors are ``bimanual.sim.sensors``'.
+
+Imperfections and events ([plant], the controller's model knows none of them):
+
+- joint Coulomb and viscous friction (``bimanual.sim.mujoco_model``);
+- ``torque_noise``: one N(0, std^2) draw per joint and control period, added to the commanded
+  torque and held with it;
+- ``torque_delay_s``: the (noisy) command of each plant step reaches the joints round(delay /
+  step_s) plant steps later (a ring buffer; until then the first command acts);
+- a push F(t) on the object at its CoM (``xfrc_applied``) from ``push_time_s`` for
+  ``push_duration_s``, constant or F sin(pi (t - t0) / duration), evaluated at the start of each
+  plant step; ``extras["push_force"]`` (3) is the push at t_(k+1);
+- a point mass dm added at ``mass_change_time_s`` at offset r from the CoM (object frame): the
+  object body's mass, CoM (dm r / (m + dm)) and inertia (parallel axes, then principal axes) are
+  changed in the model, and ``mj_setConst`` recomputes the derived constants. The object's frame
+  (``PlantState.T_o``, the controller's object frame) stays where it was; its CoM moves. The
+  first plant step from then on carries it; ``extras["object_mass"]`` is the mass at t_(k+1).
 """
 
 from __future__ import annotations
@@ -48,7 +81,8 @@ from bimanual._core import InvalidArgumentError, TaskSpace
 from bimanual.sim.mujoco_model import build_spec, mujoco
 from bimanual.sim.plant import PeriodRecord, PlantState, SimulationDiverged
 from bimanual.sim.settings import GraspSettings, PlantSettings
-from bimanual.sim.spatial import PLANAR_ROWS, pose, quaternion_wxyz, rotation_from_wxyz
+from bimanual.sim.spatial import (PLANAR_ROWS, added_point_mass, pose, principal_axes,
+                                  quaternion_wxyz, rotation_from_wxyz)
 
 #: MuJoCo's constraint types of contact rows.
 _CONTACT_ROWS = tuple(int(getattr(mujoco.mjtConstraint, f"mjCNSTR_CONTACT_{c}"))
@@ -80,7 +114,7 @@ class MujocoPlant:
         if self.surface and self.system.task_space == TaskSpace.PLANAR:
             raise InvalidArgumentError("[grasp] contact = 'surface': expected a spatial system "
                                        "(the planar system's object is held by welds only)")
-        self.spec = build_spec(setup, self.step_s, m, sticks)
+        self.spec = build_spec(setup, self.step_s, m, sticks, settings)
         self.model = self.spec.compile()
         self.data = mujoco.MjData(self.model)
         md = self.model
@@ -105,7 +139,54 @@ class MujocoPlant:
         self._obj_sites = [md.site(f"object_{t}").id for t in ("a", "b")]
         self._rows = PLANAR_ROWS if self.system.task_space == TaskSpace.PLANAR else np.arange(6)
         self.S = np.asarray(self.system.actuation, dtype=float)
+        self._init_sensors()
+        self._init_imperfections(settings)
         self.reset(setup.q0)
+
+    def _init_sensors(self) -> None:
+        md = self.model
+        self._ft_sites = [md.site(f"ft_{t}").id for t in ("a", "b")]
+        self._ft_adr = [(md.sensor_adr[md.sensor(f"ft_{t}_force").id],
+                         md.sensor_adr[md.sensor(f"ft_{t}_torque").id]) for t in ("a", "b")]
+        self.ft_bodies = [int(md.site_bodyid[s]) for s in self._ft_sites]  #: B_a, B_b
+
+        def beyond(b: int, root: int) -> bool:
+            while b > 0 and b != root:
+                b = int(md.body_parentid[b])
+            return b == root
+
+        self._ft_subtrees = [np.array([b for b in range(md.nbody) if beyond(b, B)])
+                             for B in self.ft_bodies]  # S_a, S_b
+
+    def _init_imperfections(self, p: PlantSettings) -> None:
+        """The torque delay's and the mass change's constants (see the module docstring)."""
+        nu = self.S.shape[0]
+        self._delay = int(round(p.torque_delay_s / self.step_s))  # [plant steps]
+        if not (np.isfinite(p.torque_delay_s) and 0 <= p.torque_delay_s <= 1.0):
+            raise InvalidArgumentError(f"torque_delay_s: expected a delay in [0, 1] s, got "
+                                       f"{p.torque_delay_s!r}")
+        self._ring = np.zeros((max(self._delay, 1), len(self._dadr)))  # (D, nv_r) commands
+        if not (np.isfinite(p.torque_noise) and p.torque_noise >= 0):
+            raise InvalidArgumentError(f"torque_noise: expected a std >= 0 N m, got "
+                                       f"{p.torque_noise!r}")
+        self._nu = nu
+        push = np.asarray(p.push_force, dtype=float)
+        if push.shape != (3,) or not np.all(np.isfinite(push)):
+            raise InvalidArgumentError(f"push_force: expected 3 finite numbers [N], got "
+                                       f"{p.push_force!r}")
+        if not (p.push_time_s >= 0 and np.isfinite(p.push_duration_s) and p.push_duration_s > 0):
+            raise InvalidArgumentError(f"push_time_s, push_duration_s: expected >= 0 and > 0 s, "
+                                       f"got {p.push_time_s!r}, {p.push_duration_s!r}")
+        md, ob = self.model, self._obody
+        self._inertial0 = (float(md.body_mass[ob]), md.body_ipos[ob].copy(),
+                           md.body_iquat[ob].copy(), md.body_inertia[ob].copy())
+        self._inertial1 = None
+        if np.isfinite(p.mass_change_time_s) and p.mass_change_kg != 0.0:
+            mass, com, iquat, moments = self._inertial0
+            R = rotation_from_wxyz(iquat)
+            m1, c1, I1 = added_point_mass(mass, com, R @ np.diag(moments) @ R.T, p.mass_change_kg,
+                                          p.mass_change_offset)
+            self._inertial1 = (m1, c1, *principal_axes(I1))
 
     # --- the protocol ----------------------------------------------------------------------
     def reset(self, q: np.ndarray) -> None:
@@ -120,6 +201,10 @@ class MujocoPlant:
         self.released, self.dropped, self._X0 = False, False, None
         if self.surface and self.grasp.weld_release_s <= 0.0:
             self._release()
+        self._set_inertial(self._inertial0)
+        self.mass_changed = False
+        self._rng = np.random.default_rng(self.settings.seed)  # the torque noise
+        self._ring_filled, self._ring_i = False, 0
         mujoco.mj_forward(self.model, self.data)
 
     def state(self) -> PlantState:
@@ -129,14 +214,23 @@ class MujocoPlant:
                           T_o=pose(rotation_from_wxyz(qo[3:]), qo[:3]))
 
     def hold(self, tau: np.ndarray, n_steps: int) -> PeriodRecord:
-        m, d = self.model, self.data
+        m, d, p = self.model, self.data, self.settings
         v0 = d.qvel[self._dadr].copy()
-        d.ctrl[self._act] = self.S.T @ np.asarray(tau, dtype=float)  # (nv_r) joint torques
+        tau = np.asarray(tau, dtype=float)
+        if p.torque_noise > 0:
+            tau = tau + p.torque_noise * self._rng.standard_normal(tau.shape)
+        command = self.S.T @ tau  # (nv_r) joint torques
         worst = [0.0, 0.0]
         release_s = self.grasp.weld_release_s - 0.5 * self.step_s  # the first step from then on
+        mass_s = p.mass_change_time_s - 0.5 * self.step_s
         for i in range(n_steps):
             if self.surface and not self.released and self.t >= release_s:
                 self._release()
+            if self._inertial1 is not None and not self.mass_changed and self.t >= mass_s:
+                self._set_inertial(self._inertial1)
+                self.mass_changed = True
+            d.ctrl[self._act] = self._delayed(command)
+            d.xfrc_applied[self._obody, :3] = self.push_force(self.t)
             mujoco.mj_step(m, d)  # forward + integrate: efc_* and qacc belong to the state it left
             self.t += self.step_s
             if i == 0:
@@ -144,6 +238,7 @@ class MujocoPlant:
             worst = np.maximum(worst, self._closure())
             if self.released and not self.dropped:
                 self.dropped = bool(np.any(self._pad_contacts() == 0))
+        d.xfrc_applied[self._obody, :3] = self.push_force(self.t)
         mujoco.mj_forward(m, d)  # the state of t_(k+1) under the same torque
         worst = np.maximum(worst, self._closure())
         bad = [w for w in _DIVERGENCE_WARNINGS if d.warning[int(getattr(mujoco.mjtWarning, w))].number > 0]
@@ -153,7 +248,63 @@ class MujocoPlant:
                             a_end=d.qacc[self._dadr].copy(),
                             a_mean=(d.qvel[self._dadr] - v0) / (n_steps * self.step_s),
                             closure_position=float(worst[0]), closure_orientation=float(worst[1]),
-                            extras=self.grasp_record() if self.surface else {})
+                            extras={**(self.grasp_record() if self.surface else {}),
+                                    "ft_ideal": self.ft_ideal(),
+                                    "push_force": d.xfrc_applied[self._obody, :3].copy(),
+                                    "object_mass": float(m.body_mass[self._obody])})
+
+    # --- sensors, imperfections, events ----------------------------------------------------
+    def ft_ideal(self) -> np.ndarray:
+        """(2, k) the wrist sensors' readings of the last forward pass compensated for the hand
+        beyond them: lambda_i by a route of its own (see the module docstring)."""
+        m, d = self.model, self.data
+        lam = np.empty((2, 6))
+        for i in range(2):
+            S, site = self._ft_subtrees[i], self._ft_sites[i]
+            I, v = d.cinert[S], d.cvel[S]  # (n, 10), (n, 6)
+            w = (_mul_inert(I, d.cacc[S]) + _cross_force(v, _mul_inert(I, v))).sum(axis=0)  # (6)
+            c = d.subtree_com[m.body_rootid[self.ft_bodies[i]]]
+            R_s, p_s = d.site_xmat[site].reshape(3, 3), d.site_xpos[site]
+            fa, ta = self._ft_adr[i]
+            f_s, t_s = R_s @ d.sensordata[fa:fa + 3], R_s @ d.sensordata[ta:ta + 3]  # world axes
+            p_i = d.site_xpos[self._hand_sites[i]]
+            lam[i, :3] = w[3:] - f_s
+            lam[i, 3:] = w[:3] + np.cross(c - p_i, w[3:]) - (t_s + np.cross(p_s - p_i, f_s))
+        return lam[:, self._rows]
+
+    def ft_readings(self) -> np.ndarray:
+        """(2, 6) MuJoCo's raw sensor readings (f_s, t_s), site axes, about the site."""
+        d = self.data
+        return np.array([np.concatenate([d.sensordata[fa:fa + 3], d.sensordata[ta:ta + 3]])
+                         for fa, ta in self._ft_adr])
+
+    def push_force(self, t: float) -> np.ndarray:
+        """(3) [N] the push on the object at time t, world axes (zero outside its interval)."""
+        p = self.settings
+        s = t - p.push_time_s
+        if not (0.0 <= s < p.push_duration_s):
+            return np.zeros(3)
+        F = np.asarray(p.push_force, dtype=float)
+        return F * np.sin(np.pi * s / p.push_duration_s) if p.push_profile == "half_sine" else F
+
+    def _delayed(self, command: np.ndarray) -> np.ndarray:
+        """The command that reaches the joints at this plant step (ring buffer of D steps)."""
+        if self._delay == 0:
+            return command
+        if not self._ring_filled:  # before the first command has arrived, the first one acts
+            self._ring[:] = command
+            self._ring_filled = True
+        out = self._ring[self._ring_i].copy()
+        self._ring[self._ring_i] = command
+        self._ring_i = (self._ring_i + 1) % self._delay
+        return out
+
+    def _set_inertial(self, inertial) -> None:
+        m, ob = self.model, self._obody
+        if float(m.body_mass[ob]) == inertial[0] and np.array_equal(m.body_ipos[ob], inertial[1]):
+            return
+        m.body_mass[ob], m.body_ipos[ob], m.body_iquat[ob], m.body_inertia[ob] = inertial
+        mujoco.mj_setConst(m, mujoco.MjData(m))  # scratch data: the state is untouched
 
     # --- helpers ---------------------------------------------------------------------------
     def set_configuration(self, q: np.ndarray, T_o: np.ndarray) -> None:
@@ -170,9 +321,9 @@ class MujocoPlant:
         m, d = self.model, self.data
         J = d.efc_J.reshape(d.nefc, m.nv)
         R_o = d.xmat[self._obody].reshape(3, 3)
-        p_o = d.xipos[self._obody]
+        p_o = d.xpos[self._obody]  # the free joint: the body frame (the CoM until a mass change)
         gen = J[rows][:, self._od:self._od + 6].T @ d.efc_force[rows]  # (6) on the free joint
-        F, M = gen[:3], R_o @ gen[3:]  # world axes; body axes -> world, about the CoM
+        F, M = gen[:3], R_o @ gen[3:]  # world axes; body axes -> world, about p_o
         p_i = d.site_xpos[self._hand_sites[i]]
         return -np.concatenate([F, M + np.cross(p_o - p_i, F)])
 
@@ -260,3 +411,22 @@ class MujocoPlant:
         mujoco.mj_fullM(m, d, M) if int(mujoco.__version__.split(".")[0]) >= 4 else mujoco.mj_fullM(m, M, d.M)
         idx = self._dadr
         return M[np.ix_(idx, idx)], d.qfrc_bias[idx].copy()
+
+
+def _mul_inert(I: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """(n, 6) I v of MuJoCo's com-based inertias I (n, 10), motions v (n, 6): mju_mulInertVec."""
+    i = I.T
+    x = v.T
+    return np.stack([i[0] * x[0] + i[3] * x[1] + i[4] * x[2] - i[8] * x[4] + i[7] * x[5],
+                     i[3] * x[0] + i[1] * x[1] + i[5] * x[2] + i[8] * x[3] - i[6] * x[5],
+                     i[4] * x[0] + i[5] * x[1] + i[2] * x[2] - i[7] * x[3] + i[6] * x[4],
+                     i[8] * x[1] - i[7] * x[2] + i[9] * x[3],
+                     i[6] * x[2] - i[8] * x[0] + i[9] * x[4],
+                     i[7] * x[0] - i[6] * x[1] + i[9] * x[5]], axis=1)
+
+
+def _cross_force(v: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """(n, 6) v x* f of motions v and forces f (rotation, then translation: mju_crossForce)."""
+    w, u, t, F = v[:, :3], v[:, 3:], f[:, :3], f[:, 3:]
+    return np.concatenate([np.cross(w, t) + np.cross(u, F), np.cross(w, F)], axis=1)
+

@@ -34,6 +34,10 @@ from bimanual.systems import to_pinocchio
 
 def check_settings(settings: PlantSettings) -> None:
     p = settings.pinocchio
+    for name in settings.imperfections():
+        raise InvalidArgumentError(f"{name}: the Pinocchio plant has no joint friction, torque "
+                                   f"delay or noise, pushes or mass changes (the MuJoCo plant "
+                                   f"does); expected its default, got {getattr(settings, name)!r}")
     if not (math.isfinite(settings.step_s) and 0 < settings.step_s <= 1e-3):
         raise InvalidArgumentError(
             f"step_s: expected a plant step in (0, 1e-3] s (>= 1 kHz), got {settings.step_s!r}")

@@ -39,6 +39,12 @@ CONTACT_MODELS = ("rigid", "surface")
 CONTACT_CONES = ("pyramidal", "elliptic")
 CONTACT_CONDIMS = (3, 4, 6)
 TEMPORARY_WELDS = ("hands", "world")
+SENSOR_WRISTS = ("none", "a", "b", "both")
+SENSOR_FAULTS = ("none", "bias_jump", "drift", "dropout", "saturation", "stuck")
+PUSH_PROFILES = ("constant", "half_sine")
+#: [plant] keys that only the MuJoCo plant implements (the imperfections and events).
+MUJOCO_ONLY_KEYS = ("joint_friction_coulomb", "joint_friction_viscous", "torque_delay_s",
+                    "torque_noise", "push_time_s", "mass_change_time_s")
 
 
 @dataclass(frozen=True)
@@ -159,9 +165,100 @@ class MujocoPlantSettings:
 
 @dataclass(frozen=True)
 class PlantSettings:
-    """The simulated robot and object."""
+    """The simulated robot and object. The imperfections and events below are the MuJoCo plant's
+    (``bimanual.sim.mujoco_plant``); the controller's model knows none of them. At their
+    defaults (no friction, delay or noise; events at inf) the plant is the ideal one."""
 
     type: str = setting("pinocchio", "", "the physics engine", PLANTS)
     step_s: float = setting(2.5e-4, "s", "fine integration step; must divide the control period")
+    joint_friction_coulomb: tuple[float, ...] = setting(
+        (), "N m", "Coulomb friction of each joint (MuJoCo's frictionloss): one number for every "
+        "joint or one per joint; empty: none", scalar_ok=True)
+    joint_friction_viscous: tuple[float, ...] = setting(
+        (), "N m s/rad", "viscous friction added to the robot's damping: one number for every "
+        "joint or one per joint; empty: none", scalar_ok=True)
+    torque_delay_s: float = setting(0.0, "s", "the torque reaches the joints this late (rounded "
+                                    "to plant steps; before the first command has arrived the "
+                                    "first command acts)")
+    torque_noise: float = setting(0.0, "N m", "std of white noise added to each joint's "
+                                  "commanded torque, one draw per control period (held with "
+                                  "the torque)")
+    seed: int = setting(0, "", "seed of the torque noise")
+    push_time_s: float = setting(float("inf"), "s", "an external push on the object starts "
+                                 "(inf: no push)", allow_inf=True)
+    push_duration_s: float = setting(0.1, "s", "how long the push acts")
+    push_force: tuple = setting((0.0, 0.0, 0.0), "N", "the push, world axes, at the object's "
+                                "CoM (the peak of a half sine)")
+    push_profile: str = setting("constant", "", "the push over its duration: constant, or "
+                                "F sin(pi (t - push_time_s) / push_duration_s)", PUSH_PROFILES)
+    mass_change_time_s: float = setting(float("inf"), "s", "a mass is added to the object "
+                                        "(inf: never)", allow_inf=True)
+    mass_change_kg: float = setting(0.0, "kg", "the added mass, a point mass (< 0 removes mass)")
+    mass_change_offset: tuple = setting((0.0, 0.0, 0.0), "m", "where the added mass sits, object "
+                                        "frame, from the object's CoM")
+
+    def imperfections(self) -> list:
+        """The MuJoCo plant's imperfections and events that are on (``MUJOCO_ONLY_KEYS``): a
+        friction with a non-zero entry, a delay or noise > 0, an event at a finite time."""
+        on = []
+        for name in MUJOCO_ONLY_KEYS:
+            value, default = getattr(self, name), self.__dataclass_fields__[name].default
+            if (any(v != 0 for v in value) if isinstance(value, tuple) else value != default):
+                on.append(name)
+        return on
     pinocchio: PinocchioPlantSettings = setting(PinocchioPlantSettings(), "", "used when type = pinocchio")
     mujoco: MujocoPlantSettings = setting(MujocoPlantSettings(), "", "used when type = mujoco")
+
+
+@dataclass(frozen=True)
+class SensorSettings:
+    """Wrist force/torque sensors and joint encoders of the plant (``bimanual.sim.sensors``).
+
+    Each F/T sensor sits between a wrist and the hand that touches the object (the MuJoCo plant,
+    ``bimanual.sim.mujoco_model``); its ideal reading, compensated for the hand's weight and
+    inertia, is lambda_i (the controller's frame and sign, k entries: force, then moment). The
+    driver's output adds bias, drift, noise, saturation, latency, dropout and one fault; the
+    encoders add noise and quantisation to q. Vectors of k entries may be written as one number
+    (the same on each axis: N on force axes, N m on moment axes)."""
+
+    wrists: str = setting("none", "", "which wrists have a force/torque sensor", SENSOR_WRISTS)
+    ft_link_a: str = setting("", "", "the body beyond sensor a (a URDF link); empty: the first "
+                             "body from hand a's towards the root whose parent moves (the planar "
+                             "system: the hand's body)")
+    ft_link_b: str = setting("", "", "the body beyond sensor b; empty: as for a")
+    noise_force: float = setting(0.0, "N", "std of white noise on each force axis")
+    noise_moment: float = setting(0.0, "N m", "std of white noise on each moment axis")
+    bias: tuple[float, ...] = setting((), "N, N m", "constant bias, k entries (or one number); "
+                                      "empty: none", scalar_ok=True)
+    drift: tuple[float, ...] = setting((), "N/s, N m/s", "bias growing linearly from t = 0, k "
+                                       "entries (or one number); empty: none", scalar_ok=True)
+    latency_s: float = setting(0.0, "s", "a reading arrives this late (rounded to control "
+                               "periods; nothing arrives before the first)")
+    range_force: float = setting(float("inf"), "N", "each force axis saturates at +- this (the "
+                                 "reading is clipped and flagged); inf: never", allow_inf=True)
+    range_moment: float = setting(float("inf"), "N m", "each moment axis saturates at +- this; "
+                                  "inf: never", allow_inf=True)
+    dropout_probability: float = setting(0.0, "", "probability that a reading does not arrive "
+                                         "(NaN, flagged), per sample and sensor")
+    dropout_start_s: float = setting(float("inf"), "s", "no reading arrives from this time ... "
+                                     "(inf: never)", allow_inf=True)
+    dropout_end_s: float = setting(float("inf"), "s", "... until this time", allow_inf=True)
+    fault_kind: str = setting("none", "", "one fault from fault_time_s on: the bias jumps by "
+                              "fault_size, a drift of fault_size per second starts, the readings "
+                              "stop, the range drops to fault_size, or the reading freezes",
+                              SENSOR_FAULTS)
+    fault_sensor: str = setting("a", "", "the sensor that fails", ("a", "b"))
+    fault_time_s: float = setting(float("inf"), "s", "when the fault starts (inf: never)",
+                                  allow_inf=True)
+    fault_size: tuple[float, ...] = setting((), "N, N m", "the fault's vector, k entries (or one "
+                                            "number): bias jump, drift per second, or the new "
+                                            "range", scalar_ok=True)
+    encoder_noise: float = setting(0.0, "rad", "std of white noise on each joint's reading")
+    encoder_resolution: float = setting(0.0, "rad", "one encoder count: the reading is rounded "
+                                        "to a multiple of it (after the noise); 0: continuous")
+    seed: int = setting(0, "", "seed of the sensors' random numbers (noise, dropout)")
+
+    @property
+    def enabled(self) -> bool:
+        """Whether the run produces sensor readings (a wrist sensor or a non-ideal encoder)."""
+        return self.wrists != "none" or self.encoder_noise > 0 or self.encoder_resolution > 0

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from bimanual._core import SystemModel, TaskSpace
-from bimanual.sim.settings import ControllerSettings, GraspSettings, PlantSettings
+from bimanual.sim.settings import ControllerSettings, GraspSettings, PlantSettings, SensorSettings
 
 
 @dataclass
@@ -29,6 +29,7 @@ class Setup:
     controller: ControllerSettings = field(default_factory=ControllerSettings)
     plant: PlantSettings = field(default_factory=PlantSettings)
     grasp: GraspSettings = field(default_factory=GraspSettings)  #: welds, or pads and friction
+    sensors: SensorSettings = field(default_factory=SensorSettings)  #: wrist F/T, encoders
     horizon_s: float = 1.0  #: simulated time [s]
     urdf: Path | None = None  #: the robot's URDF (MuJoCo builds its model from it); None: built in
     q_locked: dict = field(default_factory=dict)  #: locked joint -> value [rad or m]

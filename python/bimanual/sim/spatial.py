@@ -1,4 +1,5 @@
-"""Poses, orientation errors, quaternion orders and box inertias: the one home of each helper.
+"""Poses, orientation errors, quaternion orders, box inertias and a point mass added to a body:
+the one home of each helper.
 
 Poses are 4x4 homogeneous transforms; a planar pose z = (x, y, theta) is a rotation about z.
 Pinocchio orders quaternions (x, y, z, w), MuJoCo (w, x, y, z).
@@ -8,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
+
+from bimanual._core import InvalidArgumentError
 
 #: Rows of a 6-D world-aligned vector (linear; angular) that the planar task space keeps:
 #: (x, y, theta) of a velocity, (f_x, f_y, m_z) of a wrench.
@@ -73,3 +76,41 @@ def box_inertia(mass: float, size) -> np.ndarray:
     its centre, box axes (Pinocchio's ``Inertia.FromBox``)."""
     x, y, z = (float(s) for s in size)
     return np.asarray(pin.Inertia.FromBox(float(mass), x, y, z).inertia)
+
+
+
+def added_point_mass(mass: float, com: np.ndarray, inertia: np.ndarray, dm: float,
+                     r: np.ndarray) -> tuple:
+    """(mass, CoM (3), inertia (3, 3) about the CoM) of a body after a point mass dm is added at r
+    (dm < 0 removes one), all in the body frame: c = (m com + dm r) / (m + dm) and, by parallel
+    axes, I = inertia + m P(com - c) + dm P(r - c) with P(x) = |x|^2 E - x x^T. Raises
+    InvalidArgumentError if the result is not a rigid body's (mass <= 0, moments that are not
+    positive or break the triangle inequality)."""
+    m1 = mass + dm
+    if not m1 > 0:
+        raise InvalidArgumentError(f"mass_change_kg: expected more than -{mass:g} kg (the object's "
+                                   f"mass), got {dm:g} kg")
+    r = np.asarray(r, dtype=float)
+    if r.shape != (3,) or not np.all(np.isfinite(r)):
+        raise InvalidArgumentError(f"mass_change_offset: expected 3 finite numbers [m], got {r!r}")
+    c = (mass * np.asarray(com, dtype=float) + dm * r) / m1
+
+    def P(x):
+        return float(x @ x) * np.eye(3) - np.outer(x, x)
+
+    I = np.asarray(inertia, dtype=float) + mass * P(com - c) + dm * P(r - c)
+    a, b, cc = np.linalg.eigvalsh(0.5 * (I + I.T))
+    if not (a > 0 and a + b >= cc * (1.0 - 1e-12)):
+        raise InvalidArgumentError(f"mass_change_kg: the object after the change is not a rigid "
+                                   f"body (principal moments {[float(f'{x:.4g}') for x in (a, b, cc)]} "
+                                   f"kg m^2 with "
+                                   f"mass_change_offset = {r.tolist()} m)")
+    return m1, c, 0.5 * (I + I.T)
+
+
+def principal_axes(inertia: np.ndarray) -> tuple:
+    """(quaternion (w, x, y, z) of the principal axes, principal moments (3)) of an inertia."""
+    moments, V = np.linalg.eigh(inertia)
+    if np.linalg.det(V) < 0:
+        V[:, 0] = -V[:, 0]
+    return quaternion_wxyz(V), moments

@@ -44,6 +44,7 @@ from bimanual.sim.plant import MAX_SUBSTEPS, substeps
 from bimanual.study.grasp_checks import MUJOCO_MAX_IMPEDANCE, check_grasp as _check_grasp
 from bimanual.study.grasp_checks import present as _present
 from bimanual.study.reader import ScenarioError, Source, read_table, show, tomllib
+from bimanual.study.sensor_checks import check_against_system, check_sensors as _check_sensors
 from bimanual.study.schema import BUILTINS, ERD_PREFIX, MOVED_KEYS, SETTINGS_DOMAINS, Scenario
 from bimanual.systems import example_robot_data_dir, paper_planar_system
 
@@ -182,6 +183,7 @@ def _check(s: Scenario, doc: dict, src: Source) -> None:
         raise src.error(("plant", "mujoco", "weld_solimp"), f"expected d0 and dmax <= "
                         f"{MUJOCO_MAX_IMPEDANCE} (MuJoCo clips larger values), got {list(solimp)}")
     _check_grasp(s, doc, src)
+    _check_sensors(s, doc, src)
 
 
 def _check_builtin(s: Scenario, doc: dict, src: Source) -> None:
@@ -279,7 +281,7 @@ def build(s: Scenario, short: bool = False, check_reach: bool = True):
     from bimanual.sim.trajectory import PiecewiseQuintic, SE3Quintic
 
     common = dict(name=s.name, controller=s.controller, plant=s.plant, grasp=s.grasp,
-                  horizon_s=s.horizon(short), description=s.description)
+                  sensors=s.sensors, horizon_s=s.horizon(short), description=s.description)
     if s.planar:
         t = s.trajectory
         system = paper_planar_system(s.robot.variant)
@@ -295,6 +297,7 @@ def build(s: Scenario, short: bool = False, check_reach: bool = True):
         else:
             n = len(corners) - 1
             reference = PiecewiseQuintic(corners, np.full(n, t.duration_s / n))
+        check_against_system(s, system)
         return Setup(system=system, q0=np.array(system.reference_configuration),
                      reference=reference, T_o0=planar_pose(z0), **common)
 
@@ -318,6 +321,7 @@ def build(s: Scenario, short: bool = False, check_reach: bool = True):
     T_o0 = pose(np.eye(3), 0.5 * (T_a[:3, 3] + T_b[:3, 3]) + np.array(o.com_offset))  # grasp midway
     inertia = box_inertia(o.mass, o.size) if o.size is not None else np.array(o.inertia)
     system.object = ObjectModel.from_poses(o.mass, inertia, T_o0, T_a, T_b)
+    check_against_system(s, system)
     system.reference_configuration = q0
     poses = [T_o0] + [pose(pin.exp3(np.radians(w.rotvec_deg)) @ T_o0[:3, :3],
                            T_o0[:3, 3] + np.array(w.position)) for w in s.trajectory.waypoints]

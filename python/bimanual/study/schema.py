@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Dict, Iterator, Optional, Tuple
 
-from bimanual.sim.settings import ControllerSettings, GraspSettings, PlantSettings
+from bimanual.sim.settings import ControllerSettings, GraspSettings, PlantSettings, SensorSettings
 from bimanual.study.reader import (
     NONNEGATIVE,
     POSITIVE,
@@ -80,6 +80,27 @@ SETTINGS_DOMAINS = {
     "GraspSettings.f_max": POSITIVE,
     "GraspSettings.weld_release_s": NONNEGATIVE,
     "PlantSettings.step_s": POSITIVE,
+    "PlantSettings.joint_friction_coulomb": NONNEGATIVE,
+    "PlantSettings.joint_friction_viscous": NONNEGATIVE,
+    # bounds on resources: the ring buffers of the torque delay and of the sensors' latency
+    "PlantSettings.torque_delay_s": between(0, 1),
+    "PlantSettings.torque_noise": NONNEGATIVE,
+    "PlantSettings.seed": between(0, 2 ** 32 - 1),  # numpy's SeedSequence takes any; a plain word
+    "PlantSettings.push_time_s": NONNEGATIVE,
+    "PlantSettings.push_duration_s": POSITIVE,
+    "PlantSettings.mass_change_time_s": NONNEGATIVE,
+    "SensorSettings.noise_force": NONNEGATIVE,
+    "SensorSettings.noise_moment": NONNEGATIVE,
+    "SensorSettings.latency_s": between(0, 1),
+    "SensorSettings.range_force": POSITIVE,
+    "SensorSettings.range_moment": POSITIVE,
+    "SensorSettings.dropout_probability": between(0, 1),
+    "SensorSettings.dropout_start_s": NONNEGATIVE,
+    "SensorSettings.dropout_end_s": NONNEGATIVE,
+    "SensorSettings.fault_time_s": NONNEGATIVE,
+    "SensorSettings.encoder_noise": NONNEGATIVE,
+    "SensorSettings.encoder_resolution": NONNEGATIVE,
+    "SensorSettings.seed": between(0, 2 ** 32 - 1),
 }
 
 #: Keys of an earlier layout and where they are now.
@@ -181,6 +202,8 @@ class Scenario:
                                          required=True)
     controller: ControllerSettings = key(ControllerSettings(), "", "the controller")
     plant: PlantSettings = key(PlantSettings(), "", "the simulated robot and object")
+    sensors: SensorSettings = key(SensorSettings(), "", "wrist force/torque sensors and joint "
+                                                        "encoders (off by default)")
     run: RunSettings = key(RunSettings(), "", "the run")
     path: Optional[Path] = dataclasses.field(default=None, metadata={"key": False})  # the file read
     #: the overrides applied, ((key path, text), ...), named by the errors of ``build``
