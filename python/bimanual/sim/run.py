@@ -8,6 +8,14 @@ study and every scenario run through ``run``. A run whose plant reports the obje
 lost contact, ``PeriodRecord.extras["dropped"]``) stops at the end of that period, with the reason
 in ``Log.stopped``: the controller still acts on the closed chain that no longer exists, and the
 arms would soon diverge.
+
+With sensors ([sensors], ``bimanual.sim.sensors``) each period's row of ``Log.extras`` also holds
+what the drivers deliver beside the truth: ``ft_measured`` (2, k) (NaN: no sample arrived),
+``ft_saturated`` (2), ``ft_dropped`` (2), ``ft_fault_active`` and ``ft_ideal`` (2, k), the
+compensated ideal reading (the MuJoCo plant's; an ideal sensor at the grasp point, lambda_end,
+on a plant without wrist sensors), all at the end of the hold, t_(k+1), like ``lambda_end``; and
+``q_measured`` (nq), the encoders' reading of ``Log.q`` at t_k. The controller still uses the
+true state.
 """
 
 from __future__ import annotations
@@ -40,6 +48,7 @@ from bimanual.sim.plant import (
     SimulationDiverged,
     substeps,
 )
+from bimanual.sim.sensors import Sensors
 from bimanual.sim.setup import Setup
 from bimanual.sim.settings import PlantSettings
 from bimanual.sim.spatial import planar_pose, pose_error
@@ -258,6 +267,9 @@ def run(setup: Setup, plant: Plant | None = None, horizon_s: float | None = None
     log = Log.empty(n, system.nq, system.nv, system.nu, k, plant.contact_names, name=setup.name,
                     plant=plant.name, controller=c.type, cost=c.cost, control_rate_hz=c.rate_hz,
                     plant_step_s=plant.step_s, planar=planar)
+    sensor_settings = getattr(setup, "sensors", None)
+    sensors = (Sensors(sensor_settings, k, c.rate_hz)
+               if sensor_settings is not None and sensor_settings.enabled else None)
     record = None
     for i in range(n):
         t = i * period
@@ -292,7 +304,11 @@ def run(setup: Setup, plant: Plant | None = None, horizon_s: float | None = None
         log.G[i] = G_o.reshape(-1, k, k)
         log.closure_position[i] = record.closure_position
         log.closure_orientation[i] = record.closure_orientation
-        for key, value in record.extras.items():  # sensor readings, slip, ...: one entry per step
+        extras = record.extras
+        if sensors is not None:
+            ideal = extras.get("ft_ideal", record.lambda_end)
+            extras = {**extras, "ft_ideal": ideal, **sensors.period(t + period, s.q, ideal)}
+        for key, value in extras.items():  # sensor readings, slip, ...: one entry per step
             log.extras.setdefault(key, []).append(value)
         if progress is not None:
             progress(n_sub)
