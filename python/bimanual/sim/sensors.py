@@ -159,7 +159,8 @@ class Encoders:
 
     def __init__(self, settings: SensorSettings):
         _nonnegative(settings, "encoder_noise", "encoder_resolution")
-        self.std, self.resolution = float(settings.encoder_noise), float(settings.encoder_resolution)
+        self.std = float(settings.encoder_noise)  # [rad]
+        self.resolution = float(settings.encoder_resolution)  # [rad / count]
         self.seed = settings.seed
         self.reset()
 

@@ -67,7 +67,8 @@ def check_sensors(s: Scenario, doc: dict, src: Source) -> None:
                             also=(("sensors", "wrists"), ("sensors", "fault_kind")))
         if sn.fault_kind in _SIZED_FAULTS and not sn.fault_size:
             raise src.error(("sensors", "fault_size"), f"missing; expected one number or k = {k} "
-                            f"with fault_kind = {sn.fault_kind!r}", also=(("sensors", "fault_kind"),))
+                            f"with fault_kind = {sn.fault_kind!r}",
+                            also=(("sensors", "fault_kind"),))
         if sn.fault_kind == "saturation" and min(sn.fault_size) <= 0:
             raise src.error(("sensors", "fault_size"), f"expected the new range, numbers > 0, "
                             f"got {list(sn.fault_size)}", also=(("sensors", "fault_kind"),))
