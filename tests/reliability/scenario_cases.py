@@ -27,15 +27,22 @@ TARGET = "scenario loader"
 PHYSICAL = {"gravity", "position", "com_offset", "rotvec_deg", "corners", "initial_configuration"}
 #: Keys whose value sets the work of a run: a huge one must be refused by a documented bound.
 RESOURCES = {"horizon_s": "1e9", "short_horizon_s": "1e9", "gif_frames": "100000000",
-             "delay_steps": "100000000", "proximal_max_iter": "1000000000", "rate_hz": "1e9"}
+             "delay_steps": "100000000", "proximal_max_iter": "1000000000", "rate_hz": "1e9",
+             "torque_delay_s": "1e9", "latency_s": "1e9"}
+#: [plant] keys of the MuJoCo plant's imperfections and events: tried with plant.type = mujoco.
+MUJOCO_PLANT_KEYS = ("joint_friction_coulomb", "joint_friction_viscous", "torque_delay_s",
+                     "torque_noise", "seed", "push_time_s", "push_duration_s", "push_force",
+                     "push_profile", "mass_change_time_s", "mass_change_kg", "mass_change_offset")
 
 
 def numbers_of(setup) -> dict:
     """The numbers of a Setup that a run would use."""
     out = {"q0": np.asarray(setup.q0, dtype=float), "horizon_s": float(setup.horizon_s)}
-    for part in (setup.controller, setup.plant):
+    for part in (setup.controller, setup.plant, setup.sensors):
         for f in dataclasses.fields(part):
             value = getattr(part, f.name)
+            if value == float("inf") and f.metadata.get("allow_inf"):
+                continue  # inf: no bound, or an event that never happens
             if isinstance(value, (int, float)) and not isinstance(value, bool):
                 out[f"{type(part).__name__}.{f.name}"] = float(value)
     return out
@@ -133,7 +140,7 @@ def _file_for(path: tuple) -> tuple:
         return "baxter_box.toml", ()
     if path[:2] == ("controller", "model_free"):
         return "planar_paper.toml", ("controller.type=model_free",)
-    if path[:2] == ("plant", "mujoco"):
+    if path[:2] == ("plant", "mujoco") or (path[0] == "plant" and path[-1] in MUJOCO_PLANT_KEYS):
         return "planar_paper.toml", ("plant.type=mujoco",)
     return "planar_paper.toml", ()
 

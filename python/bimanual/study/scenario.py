@@ -183,7 +183,7 @@ def _check(s: Scenario, doc: dict, src: Source) -> None:
         raise src.error(("plant", "mujoco", "weld_solimp"), f"expected d0 and dmax <= "
                         f"{MUJOCO_MAX_IMPEDANCE} (MuJoCo clips larger values), got {list(solimp)}")
     _check_grasp(s, doc, src)
-    _check_sensors(s, doc, src)
+    _check_sensors(s, src)
 
 
 def _check_builtin(s: Scenario, doc: dict, src: Source) -> None:

@@ -10,8 +10,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from bimanual.study.grasp_checks import present
-
 if TYPE_CHECKING:
     from bimanual.study.reader import Source
     from bimanual.study.schema import Scenario
@@ -43,7 +41,7 @@ def check_against_system(s: Scenario, system) -> None:
             raise s.error(("plant", head), rest) from None
 
 
-def check_sensors(s: Scenario, doc: dict, src: Source) -> None:
+def check_sensors(s: Scenario, src: Source) -> None:
     p, sn = s.plant, s.sensors
     k = 3 if s.planar else 6
     if p.type == "pinocchio":
@@ -72,6 +70,3 @@ def check_sensors(s: Scenario, doc: dict, src: Source) -> None:
         if sn.fault_kind == "saturation" and min(sn.fault_size) <= 0:
             raise src.error(("sensors", "fault_size"), f"expected the new range, numbers > 0, "
                             f"got {list(sn.fault_size)}", also=(("sensors", "fault_kind"),))
-    elif present(doc, "sensors", "fault_size") and sn.fault_size:
-        raise src.error(("sensors", "fault_size"), "has no effect with fault_kind = 'none'; "
-                        "remove it", also=(("sensors", "fault_kind"),))
