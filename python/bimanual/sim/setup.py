@@ -15,6 +15,7 @@ from bimanual.sim.settings import (
     IdentificationSettings,
     MonitorSettings,
     PlantSettings,
+    SensorSettings,
 )
 
 
@@ -37,6 +38,7 @@ class Setup:
     grasp: GraspSettings = field(default_factory=GraspSettings)  #: welds, or pads and friction
     monitor: MonitorSettings = field(default_factory=MonitorSettings)  #: fusion, residual tests
     identification: IdentificationSettings = field(default_factory=IdentificationSettings)
+    sensors: SensorSettings = field(default_factory=SensorSettings)  #: wrist F/T, encoders
     horizon_s: float = 1.0  #: simulated time [s]
     urdf: Path | None = None  #: the robot's URDF (MuJoCo builds its model from it); None: built in
     q_locked: dict = field(default_factory=dict)  #: locked joint -> value [rad or m]

@@ -29,6 +29,7 @@ from bimanual.sim.settings import (
     IdentificationSettings,
     MonitorSettings,
     PlantSettings,
+    SensorSettings,
 )
 from bimanual.study.reader import (
     NONNEGATIVE,
@@ -100,6 +101,27 @@ SETTINGS_DOMAINS = {
     "IdentificationSettings.prior_inertia_std": POSITIVE,
     "IdentificationSettings.converged_mass_std": POSITIVE,
     "IdentificationSettings.converged_com_std": POSITIVE,
+    "PlantSettings.joint_friction_coulomb": NONNEGATIVE,
+    "PlantSettings.joint_friction_viscous": NONNEGATIVE,
+    # bounds on resources: the ring buffers of the torque delay and of the sensors' latency
+    "PlantSettings.torque_delay_s": between(0, 1),
+    "PlantSettings.torque_noise": NONNEGATIVE,
+    "PlantSettings.seed": between(0, 2 ** 32 - 1),  # numpy's SeedSequence takes any; a plain word
+    "PlantSettings.push_time_s": NONNEGATIVE,
+    "PlantSettings.push_duration_s": POSITIVE,
+    "PlantSettings.mass_change_time_s": NONNEGATIVE,
+    "SensorSettings.noise_force": NONNEGATIVE,
+    "SensorSettings.noise_moment": NONNEGATIVE,
+    "SensorSettings.latency_s": between(0, 1),
+    "SensorSettings.range_force": POSITIVE,
+    "SensorSettings.range_moment": POSITIVE,
+    "SensorSettings.dropout_probability": between(0, 1),
+    "SensorSettings.dropout_start_s": NONNEGATIVE,
+    "SensorSettings.dropout_end_s": NONNEGATIVE,
+    "SensorSettings.fault_time_s": NONNEGATIVE,
+    "SensorSettings.encoder_noise": NONNEGATIVE,
+    "SensorSettings.encoder_resolution": NONNEGATIVE,
+    "SensorSettings.seed": between(0, 2 ** 32 - 1),
 }
 
 #: Keys of an earlier layout and where they are now.
@@ -201,6 +223,8 @@ class Scenario:
                                          required=True)
     controller: ControllerSettings = key(ControllerSettings(), "", "the controller")
     plant: PlantSettings = key(PlantSettings(), "", "the simulated robot and object")
+    sensors: SensorSettings = key(SensorSettings(), "", "wrist force/torque sensors and joint "
+                                                        "encoders (off by default)")
     monitor: MonitorSettings = key(MonitorSettings(), "", "force estimation beyond the model: "
                                    "fusion with wrist sensors, fault and collision detection")
     identification: IdentificationSettings = key(IdentificationSettings(), "", "online "
