@@ -127,6 +127,11 @@ def test_every_shipped_scenario_loads_and_builds(path):
     assert setup.name == s.name and setup.controller == s.controller and setup.plant == s.plant
     assert setup.horizon_s == s.horizon() and build(s, short=True).horizon_s == s.run.short_horizon_s
     for plant in ("pinocchio", "mujoco"):  # both plant tables may be there; --plant picks one
+        if plant == "pinocchio" and s.plant.type == "mujoco" and s.sensors.enabled:
+            # wrist sensors and the imperfections are the MuJoCo plant's: refused, and said so
+            with pytest.raises(ScenarioError, match="has no effect with .plant. type = 'pinocchio'"):
+                load_scenario(path, [f"plant.type={plant}"])
+            continue
         assert load_scenario(path, [f"plant.type={plant}"]).plant.type == plant
 
 
