@@ -81,7 +81,7 @@ ControllerSettings completeSettings(const SystemModel& s, ControllerSettings c) 
 }  // namespace
 
 Controller::Controller(const SystemModel& system, const ControllerSettings& settings)
-    : system_(std::make_shared<const SystemModel>(system)),
+    : system_(std::make_shared<SystemModel>(system)),
       settings_(completeSettings(*system_, settings)),
       ws_(*system_),
       q_(system_->neutralConfiguration()),
@@ -127,6 +127,26 @@ Controller::Controller(const SystemModel& system, const ControllerSettings& sett
     if (!if_frame_ok_) bimanual::internalForceFrame(system_->taskSpace(), system_->object());
     makeLimits();
   }
+}
+
+void Controller::setObject(const ObjectModel& object) {
+  object.validate();
+  // The internal-force axes of the new grasp placements, before anything changes.
+  InternalForceFrame frame;
+  bool frame_ok = false;
+  try {
+    frame = bimanual::internalForceFrame(system_->taskSpace(), object);
+    frame_ok = true;
+  } catch (const InvalidArgument&) {
+    if (settings_.squeeze_des.size() > 0 || settings_.limits.any()) throw;
+  }
+  system_->setObject(object);  // fixed-size copy
+  if_frame_ = frame;
+  if_frame_ok_ = frame_ok;
+  // Everything formed with the old object: the grasp map and the terms after the robot's (which
+  // do not depend on it), the inspection terms, the family of the last step.
+  terms_ready_ = grasp_ready_ = inspection_ready_ = false;
+  step_ok_ = family_ready_ = false;
 }
 
 bool Controller::checkState(const Eigen::Ref<const Eigen::VectorXd>& q,

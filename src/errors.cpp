@@ -72,9 +72,16 @@ void checkWeight(const Eigen::Ref<const Eigen::MatrixXd>& W, Eigen::Index n, con
   if (asym > 1e-10 * scale)
     throw InvalidArgument(std::string(name) +
                           ": expected a symmetric matrix, got max |W - W^T| = " + fmt(asym));
-  const double lmin = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(W, Eigen::EigenvaluesOnly)
-                          .eigenvalues()
-                          .minCoeff();
+  // A 3x3 weight (an inertia) takes the fixed-size solver: no heap, so that checking an object
+  // model (Controller::setObject) can run in the control loop.
+  const double lmin =
+      n == 3 ? Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(Eigen::Matrix3d(W),
+                                                              Eigen::EigenvaluesOnly)
+                   .eigenvalues()
+                   .minCoeff()
+             : Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(W, Eigen::EigenvaluesOnly)
+                   .eigenvalues()
+                   .minCoeff();
   if (!(lmin > 1e-12 * scale))
     throw InvalidArgument(std::string(name) +
                           ": expected a positive definite matrix, got smallest eigenvalue " +

@@ -105,6 +105,14 @@ class Controller {
   ~Controller();
 
   const SystemModel& system() const { return *system_; }
+  /// Replaces the object of the controller's own copy of the system (mass, inertia, grasp
+  /// placements), e.g. with an identified model (object_identification.hpp), and recomputes what
+  /// depends on it (the internal-force axes); the next step uses the new object (its terms are
+  /// recomputed: call step, or computeTerms before computeTorque). Throws InvalidArgument naming
+  /// the field (ObjectModel::validate), or for grasp points that coincide when a squeeze setpoint
+  /// or limits need the internal-force axes; the controller is unchanged then. Allocates nothing
+  /// when it succeeds: it can run in the control loop between two steps.
+  void setObject(const ObjectModel& object);
   const ControllerSettings& settings() const { return settings_; }
   /// The route the steps take: settings().route, or Route::Paper when S is not square and
   /// invertible (decided once, at construction).
@@ -243,7 +251,7 @@ class Controller {
                         bool name_worst);
   void computeTermsFromRobotTerms();
 
-  std::shared_ptr<const SystemModel> system_;
+  std::shared_ptr<SystemModel> system_;  ///< the controller's own copy (setObject changes it)
   ControllerSettings settings_;
   StructuredSetup structured_setup_;  ///< constant part of the structured route
   Route active_route_ = Route::Paper;
