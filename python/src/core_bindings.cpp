@@ -21,6 +21,9 @@
 
 namespace nb = nanobind;
 using namespace nb::literals;
+
+/// identification_bindings.cpp: object identification and Controller.set_object.
+void bindIdentification(nb::module_& m);
 using namespace bimanual;
 using bimanual::python::ArrayLike;
 using bimanual::python::enumArg;
@@ -1221,4 +1224,6 @@ NB_MODULE(_core, m) {
         return log3(R);
       },
       "R"_a, "Rotation vector of a rotation matrix (angle in [0, pi]).");
+
+  bindIdentification(m);  // identification_bindings.cpp (after Controller: adds set_object)
 }
