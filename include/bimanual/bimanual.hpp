@@ -23,3 +23,4 @@
 #include "bimanual/task_space.hpp"
 #include "bimanual/time_delay_estimation.hpp"
 #include "bimanual/weighted_inverse.hpp"
+#include "bimanual/wrench_monitor.hpp"
