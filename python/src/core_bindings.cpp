@@ -21,6 +21,8 @@
 
 namespace nb = nanobind;
 using namespace nb::literals;
+
+void bindMonitor(nb::module_& m);  // monitor_bindings.cpp
 using namespace bimanual;
 using bimanual::python::ArrayLike;
 using bimanual::python::enumArg;
@@ -1221,4 +1223,6 @@ NB_MODULE(_core, m) {
         return log3(R);
       },
       "R"_a, "Rotation vector of a rotation matrix (angle in [0, pi]).");
+
+  bindMonitor(m);
 }
