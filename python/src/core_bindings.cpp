@@ -24,6 +24,7 @@ using namespace nb::literals;
 
 /// identification_bindings.cpp: object identification and Controller.set_object.
 void bindIdentification(nb::module_& m);
+void bindMonitor(nb::module_& m);  // monitor_bindings.cpp
 using namespace bimanual;
 using bimanual::python::ArrayLike;
 using bimanual::python::enumArg;
@@ -1226,4 +1227,5 @@ NB_MODULE(_core, m) {
       "R"_a, "Rotation vector of a rotation matrix (angle in [0, pi]).");
 
   bindIdentification(m);  // identification_bindings.cpp (after Controller: adds set_object)
+  bindMonitor(m);
 }
