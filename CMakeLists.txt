@@ -82,7 +82,9 @@ target_link_libraries(bimanual PUBLIC Eigen3::Eigen pinocchio::pinocchio_default
 target_compile_options(bimanual PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra -Wno-unused-parameter>)
 
 # --- tests and examples ----------------------------------------------------------------------------
-if(BIMANUAL_BUILD_TESTS AND NOT BIMANUAL_BUILD_PYTHON)
+# The tests link the core whether it is shared or, with the extension, static (PIC); pip's build
+# turns them off in pyproject.toml.
+if(BIMANUAL_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests/cpp)
 endif()
