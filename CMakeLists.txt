@@ -61,6 +61,7 @@ set(BIMANUAL_SOURCES
   src/controller_limits.cpp
   src/controller.cpp
   src/time_delay_estimation.cpp
+  src/joint_estimation.cpp
   src/paper_planar_system.cpp
   src/validation.cpp)
 

@@ -12,6 +12,7 @@
 #include "bimanual/grasp_map.hpp"
 #include "bimanual/internal_forces.hpp"
 #include "bimanual/inverse_dynamics.hpp"
+#include "bimanual/joint_estimation.hpp"
 #include "bimanual/object_model.hpp"
 #include "bimanual/object_task.hpp"
 #include "bimanual/paper_planar_system.hpp"

@@ -71,6 +71,7 @@ bimanual_add_test(test_force_decomposition) # eq. (16): squeeze and motion parts
 bimanual_add_test(test_costs)               # eqs. (13)-(15): optimality of the analytic tau
 bimanual_add_test(test_controller)          # the assembled step and its split after Pinocchio
 bimanual_add_test(test_time_delay_estimation)  # eqs. (17)-(20): model-free controller
+bimanual_add_test(test_joint_estimation)    # momentum observer, encoder Kalman filter
 bimanual_add_test(test_errors)              # exceptions and their messages
 bimanual_add_test(test_validation)          # physical validity, corrupted archives
 bimanual_add_test(test_status)              # tryStep: status, report, monotone rank test

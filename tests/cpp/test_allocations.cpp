@@ -2,7 +2,8 @@
 // ModelFreeController::step allocate no heap memory, for both costs, on both systems, on both
 // routes (structured and paper's, with identity, diagonal and full weights and a non-identity S);
 // nor does tryStep, also when it fails (bad input, singular configuration); nor does forming the
-// inspection terms after a structured step.
+// inspection terms after a structured step. The joint-side estimators' updates (momentum
+// observer, first-order filter, encoder Kalman filter) allocate nothing either.
 //
 // This executable links alloc_counter.cpp, which replaces malloc, free and operator new/delete
 // with a counter that is switched on around the call under test. Shared libraries (Pinocchio)
@@ -432,6 +433,64 @@ TEST(Allocations, LimitsConstrainedBaxter) {
 TEST(Allocations, LimitsRelaxedBaxter) {
   BIMANUAL_REQUIRE_BAXTER();
   checkLimitsStep(baxterCases(0).front(), 0.3, Status::Relaxed);
+}
+
+// --- joint-side estimators (joint_estimation.hpp) ----------------------------------------------
+
+void checkMomentumObserver(const SystemModel& s, const Eigen::VectorXd& q) {
+  MomentumObserver obs(s, 50.0, 1e-3);
+  const Eigen::VectorXd v = Eigen::VectorXd::LinSpaced(s.nv(), -0.3, 0.4);
+  const Eigen::VectorXd tau = Eigen::VectorXd::LinSpaced(s.nu(), 1.0, -1.0);
+  const Eigen::MatrixXd Sigma = Eigen::MatrixXd::Identity(s.nv(), s.nv());
+  Eigen::MatrixXd cov(2 * s.k(), 2 * s.k());
+  obs.reset(q, v);
+  obs.update(q, v, tau);  // warm-up
+  long count = 0;
+  bool identifiable = false;
+  {
+    AllocationCounter counter;
+    obs.reset(q, v);
+    for (int i = 0; i < 3; ++i) obs.update(q, v, tau);
+    identifiable = obs.lambdaCovariance(Sigma, cov);
+    count = counter.stop();
+  }
+  EXPECT_EQ(count, 0) << "heap allocations + frees in MomentumObserver reset/update/covariance";
+  EXPECT_TRUE(identifiable);
+  EXPECT_TRUE(obs.residual().allFinite());
+  g_sink = obs.lambdaEstimate().sum() + cov.sum();
+}
+
+TEST(Allocations, MomentumObserverUpdatePlanar) {
+  const Case c = planarPaperCase();
+  checkMomentumObserver(c.system, c.q);
+}
+
+TEST(Allocations, MomentumObserverUpdateBaxter) {
+  BIMANUAL_REQUIRE_BAXTER();
+  const Case c = baxterCases(0).front();
+  checkMomentumObserver(c.system, c.q);
+}
+
+TEST(Allocations, FilterAndJointStateEstimatorUpdate) {
+  FirstOrderFilter filter(20.0, 1e-3, 14);
+  EncoderModel encoder;
+  encoder.noise = 1e-4;
+  encoder.resolution = 1e-4;
+  encoder.jerk_density = 1e2;
+  JointStateEstimator est(14, 1e-3, encoder);
+  const Eigen::VectorXd z = Eigen::VectorXd::LinSpaced(14, -1.0, 1.0);
+  est.reset(z);
+  long count = 0;
+  {
+    AllocationCounter counter;
+    for (int i = 0; i < 3; ++i) {
+      filter.update(z);
+      est.update(z);
+    }
+    count = counter.stop();
+  }
+  EXPECT_EQ(count, 0) << "heap allocations + frees in FirstOrderFilter / JointStateEstimator";
+  g_sink = filter.value().sum() + est.v().sum();
 }
 
 }  // namespace
