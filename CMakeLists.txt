@@ -108,7 +108,8 @@ if(BIMANUAL_BUILD_PYTHON)
   # templates are instantiated in both translation units and the linker keeps one copy of each;
   # with -Os it could keep the binding's size-optimised copy, and the step called from Python ran
   # about twice slower than the same step in C++.
-  nanobind_add_module(_core NB_STATIC NOMINSIZE python/src/core_bindings.cpp)
+  nanobind_add_module(_core NB_STATIC NOMINSIZE python/src/core_bindings.cpp
+                    python/src/joint_estimation_bindings.cpp)
   target_link_libraries(_core PRIVATE bimanual)
   # Find libpinocchio*.so of the `pin` wheel next to us in site-packages, without LD_LIBRARY_PATH.
   set(_bimanual_rpath "$ORIGIN/../cmeel.prefix/lib")

@@ -316,6 +316,8 @@ of numpy copies keyed by the paper's symbols (world-aligned frames, linear part 
 
 }  // namespace
 
+void bindJointEstimation(nb::module_& m);  // joint_estimation_bindings.cpp
+
 NB_MODULE(_core, m) {
   m.doc() = "Compiled core of bimanual: analytic closed-chain inverse dynamics ([Shahbazi]).";
   m.attr("INPUT_BOUND") = kInputBound;  // largest magnitude of any input (status.hpp)
@@ -1221,4 +1223,6 @@ NB_MODULE(_core, m) {
         return log3(R);
       },
       "R"_a, "Rotation vector of a rotation matrix (angle in [0, pi]).");
+
+  bindJointEstimation(m);
 }
