@@ -63,6 +63,7 @@ set(BIMANUAL_SOURCES
   src/time_delay_estimation.cpp
   src/object_identification.cpp
   src/wrench_monitor.cpp
+  src/joint_estimation.cpp
   src/paper_planar_system.cpp
   src/validation.cpp)
 
@@ -84,7 +85,9 @@ target_link_libraries(bimanual PUBLIC Eigen3::Eigen pinocchio::pinocchio_default
 target_compile_options(bimanual PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra -Wno-unused-parameter>)
 
 # --- tests and examples ----------------------------------------------------------------------------
-if(BIMANUAL_BUILD_TESTS AND NOT BIMANUAL_BUILD_PYTHON)
+# The tests link the core whether it is shared or, with the extension, static (PIC); pip's build
+# turns them off in pyproject.toml.
+if(BIMANUAL_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests/cpp)
 endif()
@@ -109,7 +112,8 @@ if(BIMANUAL_BUILD_PYTHON)
   # about twice slower than the same step in C++.
   nanobind_add_module(_core NB_STATIC NOMINSIZE python/src/core_bindings.cpp
                     python/src/identification_bindings.cpp
-                    python/src/monitor_bindings.cpp)
+                    python/src/monitor_bindings.cpp
+                    python/src/joint_estimation_bindings.cpp)
   target_link_libraries(_core PRIVATE bimanual)
   # Find libpinocchio*.so of the `pin` wheel next to us in site-packages, without LD_LIBRARY_PATH.
   set(_bimanual_rpath "$ORIGIN/../cmeel.prefix/lib")

@@ -13,6 +13,7 @@
 #include "bimanual/internal_forces.hpp"
 #include "bimanual/inverse_dynamics.hpp"
 #include "bimanual/object_identification.hpp"
+#include "bimanual/joint_estimation.hpp"
 #include "bimanual/object_model.hpp"
 #include "bimanual/object_task.hpp"
 #include "bimanual/paper_planar_system.hpp"

@@ -320,6 +320,8 @@ of numpy copies keyed by the paper's symbols (world-aligned frames, linear part 
 
 }  // namespace
 
+void bindJointEstimation(nb::module_& m);  // joint_estimation_bindings.cpp
+
 NB_MODULE(_core, m) {
   m.doc() = "Compiled core of bimanual: analytic closed-chain inverse dynamics ([Shahbazi]).";
   m.attr("INPUT_BOUND") = kInputBound;  // largest magnitude of any input (status.hpp)
@@ -1228,4 +1230,5 @@ NB_MODULE(_core, m) {
 
   bindIdentification(m);  // identification_bindings.cpp (after Controller: adds set_object)
   bindMonitor(m);
+  bindJointEstimation(m);
 }

@@ -31,12 +31,11 @@ number of a run enters a threshold.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from bimanual._core import (
-    EncoderModel,
     FirstOrderFilter,
     JointStateEstimator,
     MomentumObserver,
@@ -45,6 +44,7 @@ from bimanual._core import (
     WrenchFusion,
     WrenchMonitor,
     object_regressor,
+    parameters_from_object,
     object_wrench_on_object,
     stationary_residual_variance,
 )
@@ -78,9 +78,17 @@ class Event:
 class Monitoring:
     """The estimators and tests of one run (see the module docstring)."""
 
-    def __init__(self, setup, believed_object, period: float):
+    def __init__(self, setup, full_model, period: float, make_model_free=None):
         from bimanual.sim.settings import SensorSettings
 
+        believed_object = full_model.ctrl.system.object
+        self.make_model_free = make_model_free
+        self.true_object = full_model.true_object
+        self.model_free_from_s = None
+        self._applied = False
+        # With a model to identify the object test waits for the identified model: against the
+        # known-wrong prior it would only report the error it is told about.
+        self._object_test = not setup.identification.enabled
         self.setup, self.period = setup, float(period)
         system, mon = setup.system, setup.monitor
         sens = getattr(setup, "sensors", None) or SensorSettings()
@@ -93,9 +101,11 @@ class Monitoring:
                                        "the object's regressor has 10 spatial parameters")
         k = self.k
         self.has_sensor = np.array([sens.wrists in ("a", "both"), sens.wrists in ("b", "both")])
-        self.encoders = JointStateEstimator(self.nv, self.period, EncoderModel(
-            noise=sens.encoder_noise, resolution=sens.encoder_resolution,
-            jerk_density=mon.jerk_density))
+        self.uses_encoders = sens.encoder_noise > 0 or sens.encoder_resolution > 0
+        # ideal encoders: the estimator still runs (it gives q-ddot), on a reading noise of 1 nrad
+        self.encoders = JointStateEstimator(
+            self.nv, self.period, noise=sens.encoder_noise if self.uses_encoders else 1e-9,
+            resolution=sens.encoder_resolution, jerk_density=mon.jerk_density)
         self.observer = MomentumObserver(system, mon.observer_gain, self.period)
         self.filter = FirstOrderFilter(mon.observer_gain, self.period, 2 * k)
         self.filter_Y = FirstOrderFilter(mon.observer_gain, self.period, 60)
@@ -103,16 +113,16 @@ class Monitoring:
         floor = 1e-6  # a noiseless sensor still gets a positive variance (rounding of the readings)
         self.noise = np.maximum(self.noise, floor)
         qf, qm = mon.fusion_process_noise
-        self.fusion = WrenchFusion(k=k, force_noise=max(sens.noise_force, floor),
-                                   moment_noise=max(sens.noise_moment, floor), q_abs_force=qf,
-                                   q_abs_moment=qm, q_rel=mon.fusion_relative_noise,
-                                   period=self.period)
-        self.monitor = WrenchMonitor(k=k, period=self.period, alpha=mon.false_alarm_probability,
+        self.fusion = WrenchFusion(k, force_noise=max(sens.noise_force, floor),
+                                   moment_noise=max(sens.noise_moment, floor), q_abs=(qf, qm),
+                                   q_rel=mon.fusion_relative_noise, period=self.period)
+        # the identification's and the tests' frame: the believed CoM frame at the start, fixed
+        # on the object (rigidly attached to hand a); the tests start from the believed object
+        self.prior = believed_object
+        self.monitor = WrenchMonitor(k, self.period, pi=parameters_from_object(believed_object),
+                                     alpha=mon.false_alarm_probability,
                                      persistence=mon.persistence, force_range=sens.range_force,
                                      moment_range=sens.range_moment)
-        # the identification's and the tests' frame: the believed CoM frame at the start, fixed
-        # on the object (rigidly attached to hand a)
-        self.prior = believed_object
         self.motion = ObjectMotion(system, np.linalg.inv(np.asarray(believed_object.grasp_a)))
         self.gravity = np.asarray(system.gravity, dtype=float)
         ident = setup.identification
@@ -124,9 +134,9 @@ class Monitoring:
                 prior_com_std=ident.prior_com_std, prior_inertia_std=ident.prior_inertia_std)
         # the joint side's error model: encoder noise through the estimator, torque noise,
         # joint friction (a bound), the torque's change over the delay
-        c = float(stationary_residual_variance(np.full(1, mon.observer_gain), self.period, 1.0)[0])
+        c = float(np.ravel(stationary_residual_variance(mon.observer_gain, self.period, 1.0))[0])
         self.c_filter = c  # variance of the filter's output for unit white input
-        self.sigma_v = float(self.encoders.stationary_std[1])
+        self.sigma_v = float(np.asarray(self.encoders.stationary_std)[1, 0])
         self.coulomb = _per_joint(setup.plant.joint_friction_coulomb, self.nv)
         self.viscous = _per_joint(setup.plant.joint_friction_viscous, self.nv)
         self.latency_steps = int(round(sens.latency_s / self.period))
@@ -134,15 +144,17 @@ class Monitoring:
         self.excluded = np.zeros(2, dtype=bool)
         self.events: list[Event] = []
         self._seen_sensor = [False, False]
-        self._seen_object = (0, "none")
-        self.lambda_hat_prev = None
+        self._seen_object = set()
+        self.state = None
         self.tau_prev = None
+        self._M, self._steps = None, 0
         self.started = False
         self.switch_to_model_free = False
         self.model_updates: list[dict] = []
 
     # --- the controller's view of the state ----------------------------------------------------
     def reset(self, q: np.ndarray) -> None:
+        """The arms at rest at q (the run's start)."""
         self.encoders.reset(q)
         self.observer.reset(q, np.zeros(self.nv))
         self.filter.reset(np.zeros(2 * self.k))
@@ -153,13 +165,30 @@ class Monitoring:
         e = self.encoders
         return np.array(e.q), np.array(e.v), np.array(e.a)
 
+    def controller_state(self, s):
+        """What the controller reads at t_k: the plant's state, with (q, qdot) from the encoders'
+        estimator when the encoders are not ideal."""
+        if not self.uses_encoders:
+            return s
+        q, v, _ = self.estimated_state()
+        return replace(s, q=q, v=v)
+
     # --- one control instant -------------------------------------------------------------------
-    def after_hold(self, t: float, q_measured: np.ndarray, tau: np.ndarray,
-                   lambda_hat: np.ndarray, y: np.ndarray | None, hand_points) -> dict:
-        """The estimators at t = t_(k+1) (see the module docstring). ``y`` (2, k) the wrist
-        readings (NaN: the sample did not arrive); ``lambda_hat`` (2, k) the controller's
-        prediction for the period that just ended; ``hand_points`` the grasp points (2, 3) at the
-        estimated q. Returns the log's entries of this instant."""
+    def after_hold(self, t: float, after, extras: dict, tau: np.ndarray, ctrl, record) -> dict:
+        """The estimators at t = t_(k+1) (see the module docstring): ``after`` the plant's state
+        then (its q when the encoders are ideal), ``extras`` the period's sensor readings
+        (``ft_measured`` (2, k), NaN: the sample did not arrive; ``q_measured``), ``tau`` the
+        torque held, ``ctrl`` the controller (its prediction lambda_hat for the period; its
+        mass matrix for the covariances), ``record`` the plant's period (its ``lambda_end``, the
+        truth, only for the fused estimate's NEES in the log). Returns the log's entries."""
+        if not self.started:
+            self.reset(np.asarray(after.q) if not self.uses_encoders else extras["q_measured"])
+        q_measured = extras["q_measured"] if self.uses_encoders else np.asarray(after.q)
+        y = extras.get("ft_measured")
+        lambda_hat = ctrl.lambda_hat
+        if self._M is None or self._steps % 20 == 0:  # M changes slowly: its covariance use
+            self._M = np.asarray(ctrl.ctrl.terms()["M"])
+        self._steps += 1
         k = self.k
         self.encoders.update(q_measured)
         q, v, a = self.estimated_state()
@@ -194,30 +223,35 @@ class Monitoring:
         # the object's motion and regressor, through the same filter as lambda_j (F(Y) pi = F(Y pi)
         # for constant parameters)
         m = self.motion.compute(q, v, a)
-        Y = np.asarray(object_regressor(m.R, m.v_lin, m.omega, m.a_lin, m.alpha, self.gravity))
+        R, p_o = np.asarray(m["R"]), np.asarray(m["p"])
+        Y = np.asarray(object_regressor(R, m["v_lin"], m["omega"], m["a_lin"], m["alpha"],
+                                        self.gravity))
         if not self.started:
             self.filter_Y.reset(Y.ravel())
         Yf = np.asarray(self.filter_Y.update(Y.ravel())).reshape(6, 10)
-        p_a, p_b = hand_points
-        A = self._wrench_map(p_a, p_b, m.R, m.p)  # (6, 2k): lambda -> the hands' wrench on the object
+        T_a, T_b = self.setup.system.hand_poses(q)
+        p_a, p_b = np.asarray(T_a)[:3, 3], np.asarray(T_b)[:3, 3]
+        A = self._wrench_map(p_a, p_b, R, p_o)  # (6, 2k): lambda -> the hands' wrench on the object
         # The object residual uses the joint side alone, so that a sensor fault cannot look like
         # an object event; the sensors are tested against the same joint side.
         Sigma_j, b_j = self._joint_covariance(q, v, tau)
         w_j = A @ lam_j
         Sigma_w = A @ (Sigma_j + np.diag(np.square(b_j))) @ A.T
         Sigma_y = np.diag(np.square(self.noise) * self.c_filter)
-        self.monitor.update(t=t, y=y_in, y_filtered=yf, missing=[bool(missing[0]), bool(missing[1])],
-                            Sigma_y=Sigma_y, lambda_j=lam_j_cmp, Sigma_j=Sigma_j, b_j=b_j,
-                            object_valid=self.started, Y=Yf, w=w_j, Sigma_w=Sigma_w, R=m.R)
+        obj = dict(Y=Yf, w=w_j, Sigma_w=Sigma_w, R=R) if self.started and self._object_test else {}
+        self.state = self.monitor.update(t=t, y=y_in, y_filtered=yf, Sigma_y=Sigma_y,
+                                         lambda_j=lam_j_cmp, Sigma_j=Sigma_j, b_j=b_j,
+                                         missing=(bool(missing[0]), bool(missing[1])), **obj)
         use_sensor = ~missing & ~self.excluded & ~np.array([self.monitor_faulty(i) for i in range(2)])
-        out = {"fused": fused.reshape(2, k), "fused_std": np.sqrt(np.diag(np.asarray(
+        out = {"fusion_nees": float(self.fusion.nees(np.asarray(record.lambda_end).ravel())),
+               "fused": fused.reshape(2, k), "fused_std": np.sqrt(np.diag(np.asarray(
             self.fusion.covariance))).reshape(2, k), "lambda_joint": lam_j.reshape(2, k),
             "q_estimated": q, "v_estimated": v}
         self._events(t)
-        st = self.monitor.state
-        out.update({"stat_sensor": np.array([s.statistic for s in st.sensors]),
-                    "stat_object": float(st.d_o), "threshold_sensor": float(st.threshold_sensor),
-                    "threshold_object": float(st.threshold_object),
+        st = self.state
+        out.update({"stat_sensor": np.array([st["d_a"], st["d_b"]]), "stat_object": float(st["d_o"]),
+                    "threshold_sensor": float(st["threshold_sensor"]),
+                    "threshold_object": float(st["threshold_object"]),
                     "sensor_excluded": self.excluded.copy()})
         if self.identifier is not None:
             lam_w = yf if self.setup.identification.source == "sensors" else lam_j
@@ -225,8 +259,39 @@ class Monitoring:
         self.started = True
         return out
 
+    # --- reactions and the run's records --------------------------------------------------------
+    def react(self, ctrl, t: float):
+        """The controller for the next step: the identified object once it has converged
+        (``[identification] update_model``), the model-free controller after an object event
+        (``[monitor] reaction = "model_free"``); else ``ctrl`` itself."""
+        if self.model_updates and not self._applied and hasattr(ctrl, "set_object"):
+            obj = self.model_updates[0]["object"]
+            ctrl.set_object(obj)
+            self._applied = True
+            # the tests from now on against the identified object, in the same reference frame
+            X = np.asarray(obj.grasp_a) @ np.linalg.inv(np.asarray(self.prior.grasp_a))
+            self.monitor.reset(pi=parameters_from_object(obj, X))
+            self._object_test = True
+        if self.switch_to_model_free and self.model_free_from_s is None and self.make_model_free:
+            self.model_free_from_s = t
+            return self.make_model_free()
+        return ctrl
+
+    def records(self, log) -> dict:
+        """The run's records (``Log.records``): the injected events, the detections, the
+        reaction, and the identification's summary."""
+        from bimanual.sim.events import injected_events
+
+        out = {"injected": injected_events(self.setup), "events": [e.as_dict() for e in self.events],
+               "reaction": self.setup.monitor.reaction, "model_free_from_s": self.model_free_from_s}
+        if self.identifier is not None and "ident_mass" in log.extras:
+            t = log.t + 1.0 / log.control_rate_hz
+            out["identification"] = identification_summary(
+                self, self.true_object, t, np.asarray(log.extras["ident_mass"]))
+        return out
+
     def monitor_faulty(self, i: int) -> bool:
-        return bool(self.monitor.state.sensors[i].faulty)
+        return bool(self.state["sensors"][i]["faulty"]) if self.state else False
 
     # --- covariances -------------------------------------------------------------------------
     def _joint_torque_covariance(self, v: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -236,7 +301,7 @@ class Monitoring:
         K = self.setup.monitor.observer_gain
         sig_tau = self.plant_settings.torque_noise
         var = np.full(self.nv, self.c_filter * sig_tau ** 2)
-        M = np.asarray(self.observer.mass_matrix)
+        M = self._M
         S_enc = (K * self.sigma_v) ** 2 * (M @ M.T)  # r = K (M v - ...): v's noise enters directly
         bound = self.coulomb + self.viscous * (np.abs(v) + 3 * self.sigma_v)
         if self.plant_settings.torque_delay_s > 0 and self.tau_prev is not None:
@@ -265,27 +330,33 @@ class Monitoring:
 
     # --- decisions ---------------------------------------------------------------------------
     def _events(self, t: float) -> None:
-        st = self.monitor.state
-        for i, s in enumerate(st.sensors):
-            if s.faulty and not self._seen_sensor[i]:
+        """New decisions of the monitor become events (and reactions)."""
+        st = self.state
+        for i, sensor in enumerate(st["sensors"]):
+            if sensor["faulty"] and not self._seen_sensor[i]:
                 self._seen_sensor[i] = True
                 self.events.append(Event("sensor_fault", f"sensor_{SENSOR_NAMES[i]}", t,
-                                         float(s.onset_time), {"fault": str(s.kind)}))
+                                         float(sensor["onset_time"]), {"fault": sensor["kind"]}))
                 if self.setup.monitor.reaction == "exclude_sensor":
                     self.excluded[i] = True
-        o = st.object
-        key = (st.event_count, str(o.kind))
-        if str(o.kind) != "none" and key != self._seen_object and np.isfinite(o.detected_time) \
-                and not any(e.source == "object" and e.onset_s == float(o.start_time) for e in self.events):
-            self._seen_object = key
-            detail = {"event": str(o.kind)}
-            if str(o.kind) == "external_wrench":
-                detail.update(force_n=float(o.force_norm), direction=np.asarray(o.direction).tolist())
-            else:
-                detail.update(mass_change_kg=float(o.dm))
-            self.events.append(Event(str(o.kind), "object", t, float(o.start_time), detail))
-            if self.setup.monitor.reaction == "model_free":
-                self.switch_to_model_free = True
+        o = st["object"]
+        if o["kind"] == "none" or o["detected_time"] is None:
+            return
+        key = (o["kind"], o["start_time"])
+        if o.get("withdrawn"):  # a sensor fault decided after it explains it
+            self.events = [e for e in self.events if (e.kind, e.onset_s) != key]
+            return
+        if key in self._seen_object:
+            return
+        self._seen_object.add(key)
+        detail = {}
+        if o["kind"] == "external_wrench":
+            detail.update(force_n=float(o["force_norm"]), direction=np.asarray(o["direction"]).tolist())
+        else:
+            detail.update(mass_change_kg=float(o["dm"]))
+        self.events.append(Event(o["kind"], "object", t, float(o["start_time"]), detail))
+        if self.setup.monitor.reaction == "model_free":
+            self.switch_to_model_free = True
 
     # --- identification ------------------------------------------------------------------------
     def _identify(self, t, Y, w, use_sensor) -> dict:
@@ -293,18 +364,17 @@ class Monitoring:
         if t >= ident.start_s and (ident.source == "joints" or np.all(use_sensor)):
             idf.update(Y, w)
         est = np.asarray(idf.consistent_estimate)
-        rep = idf.excitation
         mass = float(est[0])
         com = est[1:4] / mass
-        out = {"ident_mass": mass, "ident_com": com, "ident_mass_std": float(rep.mass_std),
-               "ident_com_std": np.asarray(rep.com_std)}
-        converged = (rep.mass_identified and rep.mass_std < ident.converged_mass_std * mass
-                     and all(s < ident.converged_com_std for s, ok in
-                             zip(np.asarray(rep.com_std), rep.com_identified) if ok))
-        out["ident_converged"] = bool(converged)
+        mass_std, com_std = float(np.asarray(idf.std)[0]), np.asarray(idf.com_std)
+        ok = idf.identified
+        com_ok = [ok["com_x"], ok["com_y"], ok["com_z"]]
+        converged = bool(ok["mass"] and mass_std < ident.converged_mass_std * mass and any(com_ok)
+                         and all(s < ident.converged_com_std for s, o in zip(com_std, com_ok) if o))
         if converged and ident.update_model and not self.model_updates:
-            self.model_updates.append({"t_s": t, "object": idf.object_model(self.prior)})
-        return out
+            self.model_updates.append({"t_s": t, "object": idf.object_model()})
+        return {"ident_mass": mass, "ident_com": com, "ident_mass_std": mass_std,
+                "ident_com_std": com_std, "ident_converged": converged}
 
 
 def identification_summary(monitoring: "Monitoring", true_object, t: np.ndarray,
@@ -320,10 +390,10 @@ def identification_summary(monitoring: "Monitoring", true_object, t: np.ndarray,
     X = np.asarray(true_object.grasp_a) @ np.linalg.inv(np.asarray(monitoring.prior.grasp_a))
     truth = np.asarray(parameters_from_object(true_object, X))  # in the reference frame
     est = np.asarray(idf.consistent_estimate)
-    rep = idf.excitation
     c_true, c_est = truth[1:4] / truth[0], est[1:4] / est[0]
-    excited = np.asarray(rep.com_identified, dtype=bool)
-    est_obj = idf.object_model(monitoring.prior)
+    ok = idf.identified
+    excited = np.array([ok["com_x"], ok["com_y"], ok["com_z"]], dtype=bool)
+    est_obj = idf.object_model()
     I_true, I_est = np.asarray(true_object.inertia), np.asarray(est_obj.inertia)
     within = np.abs(np.asarray(mass) - truth[0]) <= 0.05 * truth[0]
     bad = np.flatnonzero(~within)
@@ -343,5 +413,5 @@ def identification_summary(monitoring: "Monitoring", true_object, t: np.ndarray,
             "inertia_error_relative": float(np.linalg.norm(I_est - I_true) / np.linalg.norm(I_true)),
             "mass_within_5pct_from_s": t5,
             "model_updated_at_s": float(upd[0]["t_s"]) if upd else None,
-            "information_eigenvalues": np.asarray(rep.information_eigenvalues).tolist(),
-            "samples": int(rep.samples)}
+            "information_eigenvalues": np.asarray(idf.information_eigenvalues).tolist(),
+            "identified": dict(ok), "samples": int(idf.samples)}

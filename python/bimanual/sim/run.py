@@ -14,8 +14,9 @@ what the drivers deliver beside the truth: ``ft_measured`` (2, k) (NaN: no sampl
 ``ft_saturated`` (2), ``ft_dropped`` (2), ``ft_fault_active`` and ``ft_ideal`` (2, k), the
 compensated ideal reading (the MuJoCo plant's; an ideal sensor at the grasp point, lambda_end,
 on a plant without wrist sensors), all at the end of the hold, t_(k+1), like ``lambda_end``; and
-``q_measured`` (nq), the encoders' reading of ``Log.q`` at t_k. The controller still uses the
-true state.
+``q_measured`` (nq), the encoders' reading of ``Log.q`` at t_k. Without [monitor] the controller
+still uses the true state; with it, the encoders' state estimate (``bimanual.sim.monitoring``),
+whose estimators and decisions also go into ``Log.extras`` and ``Log.records``.
 """
 
 from __future__ import annotations
@@ -219,6 +220,18 @@ class _ModelFree:
         return tau
 
 
+def make_monitoring(setup: Setup, ctrl, period: float):
+    """The estimators of ``[monitor]`` and ``[identification]`` (``bimanual.sim.monitoring``) for
+    the full-model controller ``ctrl``."""
+    if not isinstance(ctrl, _FullModel):
+        raise InvalidArgumentError("[monitor] enabled / [identification] enabled: expected "
+                                   "[controller] type = 'full_model' (the model-free controller "
+                                   "predicts its wrenches from delayed estimates, not a model)")
+    from bimanual.sim.monitoring import Monitoring
+
+    return Monitoring(setup, ctrl, period, make_model_free=lambda: _ModelFree(setup))
+
+
 def make_controller(setup: Setup):
     if setup.controller.type == "full_model":
         return _FullModel(setup)
@@ -312,13 +325,17 @@ def run(setup: Setup, plant: Plant | None = None, horizon_s: float | None = None
     sensor_settings = getattr(setup, "sensors", None)
     sensors = (Sensors(sensor_settings, k, c.rate_hz)
                if sensor_settings is not None and sensor_settings.enabled else None)
+    monitoring = None
+    if setup.monitor.enabled or setup.identification.enabled:
+        monitoring = make_monitoring(setup, ctrl, period)
     record = None
     for i in range(n):
         t = i * period
         s = plant.state()
         ref = setup.reference.sample(t)
         T_des = planar_pose(ref[0]) if planar else ref[0]
-        tau = ctrl.step(s, ref, record)
+        s_ctrl = s if monitoring is None else monitoring.controller_state(s)
+        tau = ctrl.step(s_ctrl, ref, record)
         for key, value in getattr(ctrl, "extras", {}).items():  # the controller's status, z
             log.extras.setdefault(key, []).append(value)
         if getattr(ctrl, "stop_reason", ""):
@@ -346,15 +363,19 @@ def run(setup: Setup, plant: Plant | None = None, horizon_s: float | None = None
         log.G[i] = G_o.reshape(-1, k, k)
         log.closure_position[i] = record.closure_position
         log.closure_orientation[i] = record.closure_orientation
+        after = plant.state()
         extras = record.extras
         if sensors is not None:
             ideal = extras.get("ft_ideal", record.lambda_end)
-            extras = {**extras, "ft_ideal": ideal, **sensors.period(t + period, s.q, ideal)}
+            extras = {**extras, "ft_ideal": ideal, **sensors.period(t + period, after.q, ideal)}
+        if monitoring is not None and np.all(np.isfinite(after.q)):
+            extras = {**extras, **monitoring.after_hold(t + period, after, extras, tau, ctrl,
+                                                          record)}
+            ctrl = monitoring.react(ctrl, t + period)
         for key, value in extras.items():  # sensor readings, slip, ...: one entry per step
             log.extras.setdefault(key, []).append(value)
         if progress is not None:
             progress(n_sub)
-        after = plant.state()
         if not (np.all(np.isfinite(after.q)) and np.all(np.isfinite(after.v))
                 and np.all(np.isfinite(record.lambda_end))):
             log.truncate(i + 1)
@@ -365,5 +386,7 @@ def run(setup: Setup, plant: Plant | None = None, horizon_s: float | None = None
             log.truncate(i + 1)
             log.stopped = f"the object was dropped at t = {t + period:.4g} s (a pad lost contact)"
             break
+    if monitoring is not None:
+        log.records.update(monitoring.records(log))
     log.wall_time_s = time.perf_counter() - wall0
     return log
