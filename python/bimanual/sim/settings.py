@@ -42,9 +42,12 @@ TEMPORARY_WELDS = ("hands", "world")
 SENSOR_WRISTS = ("none", "a", "b", "both")
 SENSOR_FAULTS = ("none", "bias_jump", "drift", "dropout", "saturation", "stuck")
 PUSH_PROFILES = ("constant", "half_sine")
-#: [plant] keys that only the MuJoCo plant implements (the imperfections and events).
+#: [plant] keys that switch the MuJoCo plant's imperfections and events on (MuJoCo only).
 MUJOCO_ONLY_KEYS = ("joint_friction_coulomb", "joint_friction_viscous", "torque_delay_s",
                     "torque_noise", "push_time_s", "mass_change_time_s")
+#: Every [plant] key of the imperfections and events (those above and their parameters).
+IMPERFECTION_KEYS = MUJOCO_ONLY_KEYS + ("seed", "push_duration_s", "push_force", "push_profile",
+                                        "mass_change_kg", "mass_change_offset")
 
 
 @dataclass(frozen=True)

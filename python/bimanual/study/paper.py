@@ -32,6 +32,7 @@ from bimanual.sim import plant_steps
 from bimanual.sim import run as sim_run
 from bimanual.sim.plant import substeps
 from bimanual.sim.settings import (
+    IMPERFECTION_KEYS,
     INITIAL_ESTIMATES,
     TDE_ACCELERATIONS,
     ControllerSettings,
@@ -289,6 +290,10 @@ def run_variant(settings: VariantSettings, progress: Callable[[int], None] | Non
 def settings_dict(settings: VariantSettings) -> dict:
     d = asdict(settings)
     plant = d["plant"]
+    fields = PlantSettings.__dataclass_fields__
+    for name in IMPERFECTION_KEYS:  # the ideal plant's (the study's): as the record was before
+        if plant[name] == fields[name].default:
+            del plant[name]
     # schema 1's flat plant keys, then the nested settings of the one PlantSettings
     d["plant"] = {"step_s": plant["step_s"], **plant["pinocchio"], **plant}
     return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
