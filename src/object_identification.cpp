@@ -305,8 +305,8 @@ bool ObjectIdentifier::tryUpdate(const ObjectRegressorMatrix& Y, const Vector6d&
   Lambda_ += scratch_;
   D_ += scratch_;
   b_ += yw;
-  // Lambda >= the prior's positive diagonal (1 - beta of it at least... beta^n + (1 - beta^n)
-  // of it in fact), so the Cholesky succeeds.
+  // From Lambda = Lambda0 at reset, Lambda = Lambda0 + D after every update (beta Lambda0 +
+  // (1 - beta) Lambda0 = Lambda0): positive definite, so the Cholesky succeeds.
   llt_.compute(Lambda_);
   pi_hat_ = llt_.solve(b_);
   ++samples_;
