@@ -134,7 +134,7 @@ class Monitoring:
                 prior_com_std=ident.prior_com_std, prior_inertia_std=ident.prior_inertia_std)
         # the joint side's error model: encoder noise through the estimator, torque noise,
         # joint friction (a bound), the torque's change over the delay
-        c = float(np.ravel(stationary_residual_variance(mon.observer_gain, self.period, 1.0))[0])
+        c = float(MomentumObserver.stationary_variance(float(mon.observer_gain), self.period, 1.0))
         self.c_filter = c  # variance of the filter's output for unit white input
         self.sigma_v = float(np.asarray(self.encoders.stationary_std)[1, 0])
         self.coulomb = _per_joint(setup.plant.joint_friction_coulomb, self.nv)
