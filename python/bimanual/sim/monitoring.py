@@ -46,7 +46,6 @@ from bimanual._core import (
     object_regressor,
     parameters_from_object,
     object_wrench_on_object,
-    stationary_residual_variance,
 )
 
 #: Sensor fault kinds, object event kinds as the monitor names them.
