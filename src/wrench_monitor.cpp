@@ -446,6 +446,7 @@ WrenchMonitor::WrenchMonitor(const WrenchMonitorSettings& settings,
                           detail::fmt(settings.moment_range));
   checkNonNegative(settings.settle_time, "settle_time");
   checkNonNegative(settings.isolation_window, "isolation_window");
+  detail::checkPositive(settings.change_radius, "change_radius");
   k_ = settings.k;
   threshold_k_ = chiSquareUpperQuantile(k_, settings.alpha);
   threshold_6_ = chiSquareUpperQuantile(6, settings.alpha);
@@ -537,30 +538,30 @@ void WrenchMonitor::checkInput(const WrenchMonitorInput& in) const {
 
 void WrenchMonitor::fitObjectChange(const Eigen::Matrix<double, 6, 10>& Y,
                                     const Eigen::Matrix<double, 6, 1>& r) {
-  // Whitened least squares: min |L^-1 (A theta - r)|, S_o = L L^T, by an SVD with a numerical
-  // rank (singular values under 1e-8 of the largest are directions the motion does not excite).
+  // Whitened least squares with a plausibility prior: min |L^-1 (A theta - r)|^2 + |D theta|^2,
+  // S_o = L L^T, D = diag(1 / (10 m), 1 / (m rho) (3)), rho = change_radius (an added mass near
+  // the object, no larger than ten objects). Solved by the QR of the stacked 10 x 4 system.
   const Eigen::LLT<Eigen::Matrix<double, 6, 6>> llt(S_o_);
-  Eigen::Matrix<double, 6, 4> Aw = Y.leftCols<4>();
-  llt.matrixL().solveInPlace(Aw);
-  Eigen::Matrix<double, 6, 1> rw = r;
-  llt.matrixL().solveInPlace(rw);
-  const Eigen::JacobiSVD<Eigen::Matrix<double, 6, 4>> svd(Aw, Eigen::ComputeFullU |
-                                                                  Eigen::ComputeFullV);
-  const Eigen::Vector4d s = svd.singularValues();
-  const double cutoff = 1e-8 * s[0];
-  int rank = 0;
-  Eigen::Vector4d coefficients = Eigen::Vector4d::Zero(), inverse_sq = Eigen::Vector4d::Zero();
-  for (int j = 0; j < 4; ++j)
-    if (s[j] > cutoff && s[j] > 0) {
-      ++rank;
-      coefficients[j] = svd.matrixU().col(j).dot(rw) / s[j];
-      inverse_sq[j] = 1.0 / (s[j] * s[j]);
-    }
-  theta_ = svd.matrixV() * coefficients;
-  theta_cov_ = svd.matrixV() * inverse_sq.asDiagonal() * svd.matrixV().transpose();
-  remainder_ = rw - Aw * theta_;
-  remainder_dof_ = 6 - rank;
-  state_.d_remainder = remainder_.squaredNorm();
+  Eigen::Matrix<double, 10, 4> Aw = Eigen::Matrix<double, 10, 4>::Zero();
+  Aw.topRows<6>() = Y.leftCols<4>();
+  llt.matrixL().solveInPlace(Aw.topRows<6>());
+  Eigen::Matrix<double, 10, 1> rw = Eigen::Matrix<double, 10, 1>::Zero();
+  rw.head<6>() = r;
+  llt.matrixL().solveInPlace(rw.head<6>());
+  const double m = std::max(pi_[0], 1e-6);
+  const double rho = std::max(settings_.change_radius, 1e-9);
+  Aw(6, 0) = 1.0 / (10.0 * m);
+  for (int j = 1; j < 4; ++j) Aw(6 + j, j) = 1.0 / (m * rho);
+  const Eigen::HouseholderQR<Eigen::Matrix<double, 10, 4>> qr(Aw);
+  theta_ = qr.solve(rw);
+  const Eigen::Matrix4d R = qr.matrixQR().topRows<4>().triangularView<Eigen::Upper>();
+  const Eigen::Matrix4d R_inv = R.inverse();
+  theta_cov_ = R_inv * R_inv.transpose();
+  const Eigen::Matrix<double, 10, 1> e = rw - Aw * theta_;
+  remainder_.setZero();
+  remainder_ = e.head<6>();
+  remainder_dof_ = 2;
+  state_.d_remainder = e.squaredNorm();
   state_.threshold_remainder = threshold_remainder_[remainder_dof_];
 }
 

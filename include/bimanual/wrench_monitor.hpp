@@ -184,6 +184,12 @@ struct WrenchMonitorSettings {
   /// event's start withdraws that event [s]: when w is computed from the faulty sensor, the
   /// fault moves r_o too, and through a faster path than the filtered sensor residual.
   double isolation_window = 0.05;
+  /// Where an added or removed mass can sit: within this distance of the reference origin [m].
+  /// The object-change fit takes it as a prior on delta(m c) of std m * change_radius (and on dm
+  /// of std 10 m, m the monitor's mass): at rest the column of m c_z (along gravity) only sees
+  /// the noisy angular acceleration, and without the prior a huge delta(m c_z) would explain any
+  /// horizontal push as a change of the object.
+  double change_radius = 0.5;
 };
 
 /// One step's inputs. Fixed maximal sizes: fill in place, no allocation. Sizes (k or 2k) must
@@ -283,9 +289,9 @@ struct WrenchMonitorState {
 /// consecutive samples over chi2_6(1 - alpha), while no healthy sensor's test is over its
 /// threshold (the signature of a sensor fault when w uses that sensor), make an event
 /// (a sensor fault decided within `isolation_window` of its start withdraws it), classified by the S_o-weighted least
-/// squares fit of r_o onto Y's columns of (m, m c) (A, 6 x 4; a pseudo-inverse, since at rest
-/// the CoM's component along gravity is unobservable): a remainder under its chi-square
-/// threshold (dof 6 - rank A) is an ObjectChange: dm, delta(m c) and the point mass's inertia
+/// squares fit of r_o onto Y's columns of (m, m c) (A, 6 x 4) with the plausibility prior of
+/// `change_radius` (at rest the CoM's component along gravity is unobservable): a remainder
+/// (data and prior) under the chi-square threshold of dof 2 is an ObjectChange: dm, delta(m c) and the point mass's inertia
 /// are absorbed into pi (Sigma_pi grows by the fit's covariance) so that r_o returns to zero and
 /// later events stay detectable; during `settle_time` the fit is redone on each sample from the
 /// parameters before the event, and a remainder over its threshold for n samples turns the

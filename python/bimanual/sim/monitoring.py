@@ -136,6 +136,7 @@ class Monitoring:
         c = float(MomentumObserver.stationary_variance(float(mon.observer_gain), self.period, 1.0))
         self.c_filter = c  # variance of the filter's output for unit white input
         self.sigma_v = float(np.asarray(self.encoders.stationary_std)[1, 0])
+        self.sigma_a = float(np.asarray(self.encoders.stationary_std)[2, 0])
         self.coulomb = _per_joint(setup.plant.joint_friction_coulomb, self.nv)
         self.viscous = _per_joint(setup.plant.joint_friction_viscous, self.nv)
         self.latency_steps = int(round(sens.latency_s / self.period))
@@ -143,20 +144,24 @@ class Monitoring:
         self.excluded = np.zeros(2, dtype=bool)
         self.events: list[Event] = []
         self._seen_sensor = [False, False]
-        self._seen_object = set()
         self.state = None
         self.tau_prev = None
         self._M, self._steps = None, 0
         self.started = False
         self.switch_to_model_free = False
         self.model_updates: list[dict] = []
+        self.arrived = np.zeros(2, dtype=bool)
+        self.warmup_s = 10.0 / mon.observer_gain
+        self.reset(np.asarray(setup.q0, dtype=float))
 
     # --- the controller's view of the state ----------------------------------------------------
     def reset(self, q: np.ndarray) -> None:
-        """The arms at rest at q (the run's start)."""
+        """The arms at rest at q (the run's start). The observer's residual starts at 0, and so
+        do the filtered readings and regressor: all three then follow the same dynamics."""
         self.encoders.reset(q)
         self.observer.reset(q, np.zeros(self.nv))
         self.filter.reset(np.zeros(2 * self.k))
+        self.filter_Y.reset(np.zeros(60))
         self.started = False
 
     def estimated_state(self):
@@ -180,13 +185,12 @@ class Monitoring:
         torque held, ``ctrl`` the controller (its prediction lambda_hat for the period; its
         mass matrix for the covariances), ``record`` the plant's period (its ``lambda_end``, the
         truth, only for the fused estimate's NEES in the log). Returns the log's entries."""
-        if not self.started:
-            self.reset(np.asarray(after.q) if not self.uses_encoders else extras["q_measured"])
         q_measured = extras["q_measured"] if self.uses_encoders else np.asarray(after.q)
         y = extras.get("ft_measured")
         lambda_hat = ctrl.lambda_hat
-        if self._M is None or self._steps % 20 == 0:  # M changes slowly: its covariance use
-            self._M = np.asarray(ctrl.ctrl.terms()["M"])
+        if self._M is None or self._steps % 20 == 0:  # M, J_a change slowly: their covariance use
+            terms = ctrl.ctrl.terms()
+            self._M, self._J_a = np.asarray(terms["M"]), np.asarray(terms["J_a"])
         self._steps += 1
         k = self.k
         self.encoders.update(q_measured)
@@ -201,14 +205,12 @@ class Monitoring:
         have = self.has_sensor.copy()
         yv = np.full(2 * k, np.nan) if y is None else np.asarray(y, dtype=float).ravel()
         missing = ~have | np.array([not np.all(np.isfinite(yv[i * k:(i + 1) * k])) for i in range(2)])
+        self.arrived |= ~missing
         y_in = np.where(np.isfinite(yv), yv, 0.0)
-        yf = np.array(self.filter.value)
-        fill = yf.copy() if self.started else lam_j_cmp.copy()
+        fill = np.array(self.filter.value)
         for i in range(2):  # a missing sample holds the filter's input at its last output
             if missing[i]:
                 y_in[i * k:(i + 1) * k] = fill[i * k:(i + 1) * k]
-        if not self.started:
-            self.filter.reset(np.where(np.repeat(missing, k), lam_j_cmp, y_in))
         yf = np.array(self.filter.update(y_in))
         # fusion: predict with the model's change, correct with the trusted sensors
         lh = np.asarray(lambda_hat, dtype=float).ravel()
@@ -225,8 +227,6 @@ class Monitoring:
         R, p_o = np.asarray(m["R"]), np.asarray(m["p"])
         Y = np.asarray(object_regressor(R, m["v_lin"], m["omega"], m["a_lin"], m["alpha"],
                                         self.gravity))
-        if not self.started:
-            self.filter_Y.reset(Y.ravel())
         Yf = np.asarray(self.filter_Y.update(Y.ravel())).reshape(6, 10)
         T_a, T_b = self.setup.system.hand_poses(q)
         p_a, p_b = np.asarray(T_a)[:3, 3], np.asarray(T_b)[:3, 3]
@@ -235,22 +235,29 @@ class Monitoring:
         # an object event; the sensors are tested against the same joint side.
         Sigma_j, b_j = self._joint_covariance(q, v, tau)
         w_j = A @ lam_j
-        Sigma_w = A @ (Sigma_j + np.diag(np.square(b_j))) @ A.T
+        Sigma_w = A @ (Sigma_j + np.diag(np.square(b_j))) @ A.T + self._motion_covariance(R)
         Sigma_y = np.diag(np.square(self.noise) * self.c_filter)
-        obj = dict(Y=Yf, w=w_j, Sigma_w=Sigma_w, R=R) if self.started and self._object_test else {}
-        self.state = self.monitor.update(t=t, y=y_in, y_filtered=yf, Sigma_y=Sigma_y,
-                                         lambda_j=lam_j_cmp, Sigma_j=Sigma_j, b_j=b_j,
-                                         missing=(bool(missing[0]), bool(missing[1])), **obj)
+        # The tests start once the filters have forgotten their start (the observer's r and the
+        # filtered readings both start at 0 and follow the same dynamics; ten time constants) and
+        # every sensor has delivered a first sample (a sensor with latency has none at first).
+        armed = t >= self.warmup_s and bool(np.all(self.arrived[self.has_sensor]))
+        if armed:
+            obj = dict(Y=Yf, w=w_j, Sigma_w=Sigma_w, R=R) if self._object_test else {}
+            self.state = self.monitor.update(t=t, y=y_in, y_filtered=yf, Sigma_y=Sigma_y,
+                                             lambda_j=lam_j_cmp, Sigma_j=Sigma_j, b_j=b_j,
+                                             missing=(bool(missing[0]), bool(missing[1])), **obj)
         use_sensor = ~missing & ~self.excluded & ~np.array([self.monitor_faulty(i) for i in range(2)])
         out = {"fusion_nees": float(self.fusion.nees(np.asarray(record.lambda_end).ravel())),
                "fused": fused.reshape(2, k), "fused_std": np.sqrt(np.diag(np.asarray(
             self.fusion.covariance))).reshape(2, k), "lambda_joint": lam_j.reshape(2, k),
             "q_estimated": q, "v_estimated": v}
-        self._events(t)
-        st = self.state
-        out.update({"stat_sensor": np.array([st["d_a"], st["d_b"]]), "stat_object": float(st["d_o"]),
-                    "threshold_sensor": float(st["threshold_sensor"]),
-                    "threshold_object": float(st["threshold_object"]),
+        if armed:
+            self._events(t)
+        st = self.state or {}
+        out.update({"stat_sensor": np.array([st.get("d_a", np.nan), st.get("d_b", np.nan)]),
+                    "stat_object": float(st.get("d_o", np.nan)) if self._object_test and armed
+                    else np.nan, "threshold_sensor": float(st.get("threshold_sensor", np.nan)),
+                    "threshold_object": float(st.get("threshold_object", np.nan)),
                     "sensor_excluded": self.excluded.copy()})
         if self.identifier is not None:
             lam_w = yf if self.setup.identification.source == "sensors" else lam_j
@@ -315,8 +322,25 @@ class Monitoring:
         S, bound = self._joint_torque_covariance(v, tau)
         Sj = np.asarray(self.observer.lambda_covariance(S))
         C = np.asarray(self.observer.lambda_map)  # (2k, nv) (J^T)^+
-        b = np.abs(C) @ bound
+        # each joint's error bound taken as an independent error of that size (root sum of
+        # squares through (J^T)^+; the sum of absolute values would assume every joint's
+        # friction conspires in the worst direction at once)
+        b = np.sqrt(np.square(C) @ np.square(bound))
         return Sj, b
+
+    def _motion_covariance(self, R: np.ndarray) -> np.ndarray:
+        """(6, 6) what the estimated acceleration's noise does to F(Y) pi: the object's spatial
+        inertia (the believed object's mass and inertia, about its CoM) times hand a's
+        acceleration error J_a dqdd (the encoders' stationary qddot std, through the filter),
+        in the reference frame's axes."""
+        o = self.prior
+        M_o = np.zeros((6, 6))
+        M_o[:3, :3] = o.mass * np.eye(3)
+        M_o[3:, 3:] = np.asarray(o.inertia)
+        Rb = np.zeros((6, 6))
+        Rb[:3, :3] = Rb[3:, 3:] = R.T
+        G = M_o @ Rb @ self._J_a
+        return self.c_filter * self.sigma_a ** 2 * (G @ G.T)
 
     def _wrench_map(self, p_a, p_b, R, p) -> np.ndarray:
         """(6, 2k) the linear map lambda -> w of ``object_wrench_on_object``, column by column."""
@@ -341,19 +365,25 @@ class Monitoring:
         o = st["object"]
         if o["kind"] == "none" or o["detected_time"] is None:
             return
-        key = (o["kind"], o["start_time"])
+        onset = float(o["start_time"])
+        mine = [e for e in self.events if e.source == "object" and e.onset_s == onset]
         if o.get("withdrawn"):  # a sensor fault decided after it explains it
-            self.events = [e for e in self.events if (e.kind, e.onset_s) != key]
+            self.events = [e for e in self.events if e not in mine]
             return
-        if key in self._seen_object:
-            return
-        self._seen_object.add(key)
-        detail = {}
+        detail = {"event": o["kind"]}
         if o["kind"] == "external_wrench":
-            detail.update(force_n=float(o["force_norm"]), direction=np.asarray(o["direction"]).tolist())
+            detail.update(force_n=float(o["force_norm"]), peak_force_n=float(o["peak_force"]),
+                          direction=np.asarray(o["direction"]).tolist())
         else:
-            detail.update(mass_change_kg=float(o["dm"]))
-        self.events.append(Event(o["kind"], "object", t, float(o["start_time"]), detail))
+            detail.update(mass_change_kg=float(o["dm"]), mass_change_std_kg=float(o["dm_std"]))
+        if mine:
+            e = mine[0]
+            if e.kind != o["kind"]:  # reclassified while it settled: decided only now
+                e.kind, e.detected_s, e.detail = o["kind"], t, detail
+            elif o["kind"] == "object_change" or float(o["force_norm"]) >= e.detail.get("force_n", 0):
+                e.detail = detail  # a change's estimate refines as it settles; a push: at its peak
+        else:
+            self.events.append(Event(o["kind"], "object", t, onset, detail))
         if self.setup.monitor.reaction == "model_free":
             self.switch_to_model_free = True
 

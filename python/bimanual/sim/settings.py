@@ -296,11 +296,11 @@ class MonitorSettings:
     observer_gain: float = setting(100.0, "1/s", "bandwidth K of the momentum observer; the wrist "
                                    "readings pass the same first-order filter before comparison")
     fusion_process_noise: tuple = setting(
-        (0.5, 0.05), "N, N m", "the fusion's unexplained change of each grasp force and moment per "
+        (0.05, 0.005), "N, N m", "the fusion's unexplained change of each grasp force and moment per "
         "control period (its process noise q_abs)")
     fusion_relative_noise: float = setting(
         0.5, "", "the fusion's relative error of the model's predicted change per period (q_rel)")
-    jerk_density: float = setting(1e3, "rad^2/s^5", "the encoder state estimator's white-jerk "
+    jerk_density: float = setting(10.0, "rad^2/s^5", "the encoder state estimator's white-jerk "
                                   "spectral density (sets its bandwidth)")
 
 

@@ -1,0 +1,87 @@
+"""The monitor in the closed loop (bimanual.sim.monitoring) on the MuJoCo plant: the events of
+scenarios/baxter_sensors.toml, moved early so that a short run holds them all, are detected and
+attributed within 50 ms, and the same run without them raises no alarm; the reactions; the
+identification of scenarios/baxter_unknown_box.toml."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("mujoco")
+
+from bimanual.sim import metrics, run  # noqa: E402
+from bimanual.study import scenario  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+SENSORS = ROOT / "scenarios" / "baxter_sensors.toml"
+UNKNOWN = ROOT / "scenarios" / "baxter_unknown_box.toml"
+BAR_S = 0.05
+#: The scenario's events, early: a bias jump of sensor b, a push, a mass put on the box.
+EARLY = ["sensors.fault_time_s=0.5", "plant.push_time_s=0.8", "plant.mass_change_time_s=1.1"]
+OFF = ["sensors.fault_kind=none", "plant.push_time_s=inf", "plant.mass_change_time_s=inf"]
+
+
+def summary(path, overrides, horizon):
+    setup = scenario.build(scenario.load_scenario(path, overrides))
+    log = run(setup, horizon_s=horizon)
+    return metrics.run_summary(log), log
+
+
+@pytest.fixture(scope="module")
+def with_events():
+    return summary(SENSORS, EARLY, 1.5)
+
+
+def test_every_event_is_detected_and_attributed_within_50_ms(with_events):
+    r, _ = with_events
+    kinds = [(d["kind"], d["source"]) for d in r["detections"]]
+    assert kinds == [("sensor_fault", "sensor_b"), ("external_wrench", "object"),
+                     ("object_change", "object")]
+    for d in r["detections"]:
+        assert d["attributed"], d
+        assert 0.0 <= d["latency_s"] <= BAR_S, d
+    assert r["false_alarms"] == 0, r["false_alarm_events"]
+
+
+def test_the_detections_carry_the_events_sizes(with_events):
+    r, _ = with_events
+    push, mass = r["detections"][1]["detail"], r["detections"][2]["detail"]
+    # the push is along +y (world), a half sine of 12 N peak
+    assert push["direction"][1] > 0.8
+    assert mass["mass_change_kg"] == pytest.approx(0.5, rel=0.3)
+
+
+def test_the_faulty_sensor_leaves_the_fusion(with_events):
+    r, log = with_events
+    excluded = np.asarray(log.extras["sensor_excluded"])
+    t = log.t + 1.0 / log.control_rate_hz
+    detected = r["detections"][0]["detected_s"]
+    assert not excluded[t < detected].any()
+    assert excluded[t >= detected + 1e-9][:, 1].all() and not excluded[:, 0].any()
+
+
+def test_no_false_alarm_without_events():
+    r, _ = summary(SENSORS, OFF, 1.5)
+    assert r["detections"] == []
+    assert r["false_alarms"] == 0, r["false_alarm_events"]
+    e = r["fused_force_error_rms"]
+    assert e["fused"][0] < e["sensor"][0]  # fusion filters the sensors' noise
+
+
+def test_model_free_reaction_takes_over_after_the_mass_change():
+    s = scenario.build(scenario.load_scenario(
+        SENSORS, EARLY + ["sensors.fault_kind=none", "plant.push_time_s=inf",
+                          "monitor.reaction=model_free"]))
+    log = run(s, horizon_s=1.4)
+    t_switch = log.records["model_free_from_s"]
+    assert t_switch is not None and 1.1 <= t_switch <= 1.1 + BAR_S
+    assert np.max(np.linalg.norm(log.pose_error[:, :3], axis=1)) < 0.05  # still carries the box
+
+
+def test_identification_of_the_unknown_box():
+    r, log = summary(UNKNOWN, [], 3.2)
+    i = r["identification"]
+    assert i["mass_error_pct"] < 2.0
+    assert i["com_error_excited_m"] < 0.01 and len(i["com_excited_axes"]) >= 2
+    assert i["model_updated_at_s"] is not None and i["model_updated_at_s"] < 3.2
