@@ -537,8 +537,11 @@ void WrenchMonitor::checkInput(const WrenchMonitorInput& in) const {
 
 void WrenchMonitor::fitObjectChange(const Eigen::Matrix<double, 6, 10>& Y,
                                     const Eigen::Matrix<double, 6, 1>& r) {
-  // Whitened least squares: min |L^-1 (A theta - r)|, S_o = L L^T, by an SVD with a numerical
-  // rank (singular values under 1e-8 of the largest are directions the motion does not excite).
+  // Whitened least squares: min |L^-1 (A theta - r)|, S_o = L L^T, by an SVD with a rank:
+  // singular values under 1e-3 of the largest are directions the motion does not excite (at
+  // rest, the CoM along gravity, exactly; slowly moving, nearly: its estimate's std is then over
+  // 1000 times the best one's, and absorbed with that covariance it would blunt every later
+  // test). They are left out of the fit, the absorption and the remainder's dof.
   const Eigen::LLT<Eigen::Matrix<double, 6, 6>> llt(S_o_);
   Eigen::Matrix<double, 6, 4> Aw = Y.leftCols<4>();
   llt.matrixL().solveInPlace(Aw);
@@ -547,7 +550,7 @@ void WrenchMonitor::fitObjectChange(const Eigen::Matrix<double, 6, 10>& Y,
   const Eigen::JacobiSVD<Eigen::Matrix<double, 6, 4>> svd(Aw, Eigen::ComputeFullU |
                                                                   Eigen::ComputeFullV);
   const Eigen::Vector4d s = svd.singularValues();
-  const double cutoff = 1e-8 * s[0];
+  const double cutoff = 1e-3 * s[0];
   int rank = 0;
   Eigen::Vector4d coefficients = Eigen::Vector4d::Zero(), inverse_sq = Eigen::Vector4d::Zero();
   for (int j = 0; j < 4; ++j)
@@ -574,19 +577,12 @@ void WrenchMonitor::absorb(const Eigen::Matrix<double, 10, 1>& pi_base,
   pi_ = pi_base;
   pi_[0] += dm;
   pi_.segment<3>(1) += dmc;
-  // A point mass dm at p adds dm (|p|^2 I - p p^T) to the inertia about the origin; only when dm
-  // is significant (3 sigma), else p = delta(m c) / dm is noise.
+  // Where the mass sits, p = delta(m c) / dm, when dm is significant (3 sigma). Its own inertia
+  // dm (|p|^2 I - p p^T) is not absorbed: the component of p that the motion barely excites (at
+  // rest, the one along gravity) is noise, and squared into the inertia it would be a large,
+  // uncovered error; a small mass's inertia acts only through angular accelerations.
   const bool significant = std::abs(dm) > 3.0 * o.dm_std && std::abs(dm) > 1e-12;
   o.point = significant ? Eigen::Vector3d(dmc / dm) : Eigen::Vector3d::Zero();
-  if (significant) {
-    const Eigen::Vector3d& p = o.point;
-    pi_[4] += dm * (p.y() * p.y() + p.z() * p.z());  // I_xx
-    pi_[5] -= dm * p.x() * p.y();                    // I_xy
-    pi_[6] += dm * (p.x() * p.x() + p.z() * p.z());  // I_yy
-    pi_[7] -= dm * p.x() * p.z();                    // I_xz
-    pi_[8] -= dm * p.y() * p.z();                    // I_yz
-    pi_[9] += dm * (p.x() * p.x() + p.y() * p.y());  // I_zz
-  }
   if (pi_[0] > 0 && pi_base[0] > 0)
     o.com_shift = pi_.segment<3>(1) / pi_[0] - pi_base.segment<3>(1) / pi_base[0];
   else

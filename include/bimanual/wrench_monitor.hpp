@@ -12,7 +12,9 @@
 ///   lambda_j (2k)    the joint side's estimate (a momentum observer), which uses no object model
 ///   w (6)            the wrench the hands apply on the object, reference frame fixed on the object
 ///   Y (6 x 10)       regressor of the object's inertial parameters pi: w = Y pi in a fault-free
-///                    hold; an external wrench w_ext on the object gives w - Y pi = -w_ext
+///                    hold; an external wrench w_ext on the object gives w - Y pi = -w_ext (six
+///                    rows for k = 3 too: the planar motion seen in 3-D, e.g. Pinocchio's
+///                    bodyRegressor with gravity as an upward acceleration)
 ///   pi (10)          (m, m c_x, m c_y, m c_z, I_xx, I_xy, I_yy, I_xz, I_yz, I_zz), the inertia
 ///                    about the reference frame's origin (Pinocchio's dynamic parameters)
 /// The chi-square thresholds follow [Bar-Shalom 2001] (NIS, NEES) and the residual logic the
@@ -29,11 +31,11 @@
 namespace bimanual {
 
 /// The largest number of degrees of freedom the chi-square functions accept.
-inline constexpr int kMaxChiSquareDof = 10000;
+inline constexpr int kMaxChiSquareDof = 1000000;
 
 /// P(chi^2_dof <= x) = P(dof / 2, x / 2), the regularised lower incomplete gamma function (series
 /// for x < dof / 2 + 1, Lentz's continued fraction for the upper tail otherwise, [Press 2007]
-/// sec. 6.2; relative error ~1e-15, ~1e-12 for dof in the thousands). dof in
+/// sec. 6.2; relative error ~1e-15, ~1e-16 dof log(dof) for large dof). dof in
 /// [1, kMaxChiSquareDof], x >= 0 (x = +inf gives 1).
 double chiSquareCdf(int dof, double x);
 
@@ -125,8 +127,8 @@ class WrenchFusion {
   /// Normalised estimation error squared (x - truth)^T P^-1 (x - truth) against a known truth (2k);
   /// chi-square with 2k degrees of freedom for a consistent filter.
   double nees(const Eigen::Ref<const Eigen::VectorXd>& truth) const;
-  /// The steady-state complementary filter of each axis (2k) with Q = diag(q_abs^2) (a constant
-  /// prediction) and the sensor's R; `force_axis` picks a force (true) or moment axis.
+  /// The steady-state complementary filter of a force axis (`force_axis` true) or a moment axis
+  /// with Q = q_abs^2 (a constant prediction, q_rel's term 0) and the sensor's R: fusionBandwidth.
   FusionBandwidth bandwidth(bool force_axis) const;
 
   int k() const { return k_; }
@@ -283,10 +285,11 @@ struct WrenchMonitorState {
 /// consecutive samples over chi2_6(1 - alpha), while no healthy sensor's test is over its
 /// threshold (the signature of a sensor fault when w uses that sensor), make an event
 /// (a sensor fault decided within `isolation_window` of its start withdraws it), classified by the S_o-weighted least
-/// squares fit of r_o onto Y's columns of (m, m c) (A, 6 x 4; a pseudo-inverse, since at rest
-/// the CoM's component along gravity is unobservable): a remainder under its chi-square
-/// threshold (dof 6 - rank A) is an ObjectChange: dm, delta(m c) and the point mass's inertia
-/// are absorbed into pi (Sigma_pi grows by the fit's covariance) so that r_o returns to zero and
+/// squares fit of r_o onto Y's columns of (m, m c) (A, 6 x 4; a pseudo-inverse that drops
+/// directions with a singular value under 1e-3 of the largest, since at rest the CoM's component
+/// along gravity is unobservable): a remainder under its chi-square
+/// threshold (dof 6 - rank A) is an ObjectChange: dm and delta(m c) are absorbed into pi
+/// (Sigma_pi grows by the fit's covariance; the added mass's own inertia is left out, see absorb) so that r_o returns to zero and
 /// later events stay detectable; during `settle_time` the fit is redone on each sample from the
 /// parameters before the event, and a remainder over its threshold for n samples turns the
 /// event into an ExternalWrench (the absorption is undone). Otherwise an ExternalWrench:

@@ -75,6 +75,7 @@ bimanual_add_test(test_errors)              # exceptions and their messages
 bimanual_add_test(test_validation)          # physical validity, corrupted archives
 bimanual_add_test(test_status)              # tryStep: status, report, monotone rank test
 bimanual_add_test(test_structured_route)    # the k x k route against the paper's route
+bimanual_add_test(test_wrench_monitor)      # chi-square, wrench fusion, fault/collision monitor
 
 # The pieces of the limits. Each counts heap allocations too, so each links the allocation
 # counter (which replaces malloc & co. in its executable).

@@ -436,3 +436,81 @@ TEST(Allocations, LimitsRelaxedBaxter) {
 
 }  // namespace
 }  // namespace bimanual::testing
+
+// Wrench fusion and the residual monitor (wrench_monitor.hpp): predict, update (both, one and no
+// valid sensor), nees, and monitor updates through every branch (quiet, a sensor's decision, an
+// external wrench, an object change with its fit and absorption) allocate nothing.
+namespace bimanual::testing {
+namespace {
+
+TEST(Allocations, WrenchFusionPredictUpdate) {
+  for (int k : {3, 6}) {
+    WrenchFusionSettings settings;
+    settings.k = k;
+    WrenchFusion fusion(settings);
+    const Eigen::VectorXd x0 = Eigen::VectorXd::Zero(2 * k), y = Eigen::VectorXd::Ones(2 * k);
+    Eigen::VectorXd lambda_hat = Eigen::VectorXd::LinSpaced(2 * k, -1.0, 1.0);
+    fusion.reset(x0, Eigen::MatrixXd::Identity(2 * k, 2 * k));
+    long count = 0;
+    double nees = 0;
+    {
+      AllocationCounter counter;
+      for (int t = 0; t < 5; ++t) {
+        lambda_hat[0] += 0.1;
+        fusion.predict(lambda_hat);
+        fusion.update(y, {true, true});
+        fusion.predict(lambda_hat);
+        fusion.update(y, {false, true});
+        fusion.predict(lambda_hat);
+        fusion.update(y, {false, false});
+        nees += fusion.nees(y);
+      }
+      count = counter.stop();
+    }
+    g_sink = nees + fusion.nis();
+    EXPECT_EQ(count, 0) << "k = " << k << ": heap allocations + frees in predict/update";
+  }
+}
+
+TEST(Allocations, WrenchMonitorUpdate) {
+  WrenchMonitorSettings settings;
+  settings.settle_time = 0.002;
+  settings.isolation_window = 0.001;  // the offset of b at 30 ms is not about the object
+  Eigen::Matrix<double, 10, 1> pi;
+  pi << 2.0, 0.02, 0.01, -0.04, 0.05, 0.0, 0.06, 0.0, 0.0, 0.07;
+  WrenchMonitor monitor(settings, pi, 1e-6 * Eigen::MatrixXd::Identity(10, 10));
+  WrenchMonitorInput in(6);
+  in.object_valid = true;
+  in.Y.setZero();
+  in.Y(2, 0) = 9.81;  // static hold: w = (0, 0, m g; m c x g)
+  in.Y(3, 2) = 9.81;
+  in.Y(3, 3) = 0.0;
+  in.Y(4, 1) = -9.81;
+  in.Sigma_w = 0.01 * Eigen::Matrix<double, 6, 6>::Identity();
+  long count = 0;
+  std::array<ObjectEventKind, 2> kinds{};
+  bool faulty = false;
+  {
+    AllocationCounter counter;
+    for (int t = 0; t < 40; ++t) {
+      in.t = 1e-3 * t;
+      in.w = in.Y * pi;
+      if (t >= 5 && t < 15) in.w[0] += 5.0;             // a push: external wrench
+      if (t >= 25) in.w[2] += 9.81 * 0.5;               // 0.5 kg added: object change
+      in.y_filtered[7] = t >= 30 ? 10.0 : 0.0;          // sensor b offset
+      in.missing[0] = t == 35;                          // a dropout of a
+      const WrenchMonitorState& s = monitor.update(in);
+      if (t == 10) kinds[0] = s.object.kind;
+      if (t == 39) kinds[1] = s.object.kind;
+      faulty = s.sensors[1].faulty && s.sensors[0].faulty;
+    }
+    count = counter.stop();
+  }
+  EXPECT_EQ(count, 0) << "heap allocations + frees in WrenchMonitor::update";
+  EXPECT_EQ(kinds[0], ObjectEventKind::ExternalWrench);
+  EXPECT_EQ(kinds[1], ObjectEventKind::ObjectChange);
+  EXPECT_TRUE(faulty);
+}
+
+}  // namespace
+}  // namespace bimanual::testing

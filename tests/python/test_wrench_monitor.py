@@ -39,7 +39,7 @@ def test_chi_square_against_scipy(dof):
 
 
 def test_chi_square_bad_arguments():
-    with pytest.raises(bimanual.InvalidArgumentError, match=r"dof: expected an integer in \[1, 10000\]"):
+    with pytest.raises(bimanual.InvalidArgumentError, match=r"dof: expected an integer in \[1, 1000000\]"):
         bimanual.chi_square_quantile(0, 0.5)
     with pytest.raises(bimanual.ArgumentTypeError, match=r"dof: expected an integer"):
         bimanual.chi_square_quantile(2.5, 0.5)
