@@ -260,7 +260,9 @@ struct WrenchMonitorState {
   /// faulty and this flag says the joint side is the likelier culprit.
   bool joint_side_suspect = false;
   ObjectMonitorState object;
-  double d_o = 0;               ///< r_o^T S_o^-1 r_o of the last sample (0 when skipped)
+  /// r_o^T S_o^-1 r_o of the last sample (0 when skipped; while an object change settles, against
+  /// the parameters before it)
+  double d_o = 0;
   double d_remainder = 0;       ///< the remainder's statistic after the (mass, m c) fit
   double threshold_sensor = 0;  ///< chi2_k(1 - alpha)
   double threshold_object = 0;  ///< chi2_6(1 - alpha)
@@ -295,6 +297,10 @@ struct WrenchMonitorState {
 /// event into an ExternalWrench (the absorption is undone). Otherwise an ExternalWrench:
 /// w_ext = -r_o, rotated to the world by R, active until d_o stays under the threshold for n
 /// samples; start, end and peak force are recorded.
+///
+/// Reactions are the caller's: a sensor fault latches (clearSensorFault re-arms it), and the
+/// caller computes w from the sensors it still trusts; a faulty sensor left in w would read as an
+/// external wrench once the sensor is flagged.
 ///
 /// Limit: an external wrench inside the span of the (m, m c) columns at the current motion is
 /// indistinguishable from an object change: at rest, a push along gravity through the CoM (or a

@@ -271,12 +271,13 @@ def test_monitor_external_push():
     assert not state["sensors"][0]["faulty"] and not state["sensors"][1]["faulty"]
 
 
-def test_monitor_mass_added_is_absorbed():
+@pytest.mark.parametrize("dm", [0.4, -0.4])
+def test_monitor_mass_added_or_removed_is_absorbed(dm):
     data = Data()
     monitor = bimanual.WrenchMonitor(6, DT, pi=data.pi)
-    dm, p = 0.4, np.array([0.08, -0.06, 0.05])
-    added = pin.Inertia(dm, p, np.zeros((3, 3))).toDynamicParameters()
-    pi_new = data.pi + added
+    p = np.array([0.08, -0.06, 0.05])
+    added = pin.Inertia(abs(dm), p, np.zeros((3, 3))).toDynamicParameters()
+    pi_new = data.pi + np.sign(dm) * added  # a point mass set down at p, or taken away from p
     for t in range(2000):
         state = monitor.update(**data.sample(t * DT, pi=pi_new if t >= 800 else None))
     o = state["object"]
