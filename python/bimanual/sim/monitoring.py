@@ -48,8 +48,9 @@ from bimanual._core import (
     object_wrench_on_object,
 )
 
-#: Sensor fault kinds, object event kinds as the monitor names them.
 SENSOR_NAMES = ("a", "b")
+#: The identified estimate must stay within the convergence thresholds this long [s].
+CONVERGENCE_WINDOW_S = 0.5
 
 
 def _per_joint(value, nv: int) -> np.ndarray:
@@ -111,10 +112,7 @@ class Monitoring:
         self.noise = np.tile(np.r_[np.full(3, sens.noise_force), np.full(3, sens.noise_moment)], 2)
         floor = 1e-6  # a noiseless sensor still gets a positive variance (rounding of the readings)
         self.noise = np.maximum(self.noise, floor)
-        qf, qm = mon.fusion_process_noise
-        self.fusion = WrenchFusion(k, force_noise=max(sens.noise_force, floor),
-                                   moment_noise=max(sens.noise_moment, floor), q_abs=(qf, qm),
-                                   q_rel=mon.fusion_relative_noise, period=self.period)
+        self.fusion = None  # made at the first sample: its process noise needs (J^T)^+
         # the identification's and the tests' frame: the believed CoM frame at the start, fixed
         # on the object (rigidly attached to hand a); the tests start from the believed object
         self.prior = believed_object
@@ -137,10 +135,12 @@ class Monitoring:
         self.c_filter = c  # variance of the filter's output for unit white input
         self.sigma_v = float(np.asarray(self.encoders.stationary_std)[1, 0])
         self.sigma_a = float(np.asarray(self.encoders.stationary_std)[2, 0])
+        self.v_eps = max(3.0 * self.sigma_v, 0.01)
         self.coulomb = _per_joint(setup.plant.joint_friction_coulomb, self.nv)
         self.viscous = _per_joint(setup.plant.joint_friction_viscous, self.nv)
         self.latency_steps = int(round(sens.latency_s / self.period))
         self.lambda_j_history = []
+        self.lambda_hat_history = []
         self.excluded = np.zeros(2, dtype=bool)
         self.events: list[Event] = []
         self._seen_sensor = [False, False]
@@ -151,6 +151,7 @@ class Monitoring:
         self.switch_to_model_free = False
         self.model_updates: list[dict] = []
         self.arrived = np.zeros(2, dtype=bool)
+        self._ident_history: list = []
         self.warmup_s = 10.0 / mon.observer_gain
         self.reset(np.asarray(setup.q0, dtype=float))
 
@@ -195,7 +196,7 @@ class Monitoring:
         k = self.k
         self.encoders.update(q_measured)
         q, v, a = self.estimated_state()
-        self.observer.update(q, v, tau)
+        self.observer.update(q, v, np.asarray(tau) - self._friction(v))
         lam_j = np.array(self.observer.lambda_estimate)  # (2k)
         self.lambda_j_history.append(lam_j)
         if len(self.lambda_j_history) > self.latency_steps + 1:
@@ -215,11 +216,18 @@ class Monitoring:
         # fusion: predict with the model's change, correct with the trusted sensors
         lh = np.asarray(lambda_hat, dtype=float).ravel()
         trusted = ~missing & ~self.excluded
-        if not self.started:
-            x0 = np.where(np.repeat(trusted, k), y_in, lh)
+        # a reading L periods late measured the wrench of L periods ago: the model's predicted
+        # change since then bridges the latency
+        self.lambda_hat_history.append(lh)
+        if len(self.lambda_hat_history) > self.latency_steps + 1:
+            self.lambda_hat_history.pop(0)
+        y_fuse = y_in + (lh - self.lambda_hat_history[0])
+        if self.fusion is None:
+            self.fusion = self._make_fusion()
+            x0 = np.where(np.repeat(trusted, k), y_fuse, lh)
             self.fusion.reset(x0, np.diag(np.square(self.noise)))
         self.fusion.predict(lh)
-        self.fusion.update(y_in, [bool(trusted[0]), bool(trusted[1])])
+        self.fusion.update(y_fuse, [bool(trusted[0]), bool(trusted[1])])
         fused = np.array(self.fusion.state)
         # the object's motion and regressor, through the same filter as lambda_j (F(Y) pi = F(Y pi)
         # for constant parameters)
@@ -309,7 +317,11 @@ class Monitoring:
         var = np.full(self.nv, self.c_filter * sig_tau ** 2)
         M = self._M
         S_enc = (K * self.sigma_v) ** 2 * (M @ M.T)  # r = K (M v - ...): v's noise enters directly
-        bound = self.coulomb + self.viscous * (np.abs(v) + 3 * self.sigma_v)
+        # the stated friction is compensated (``_friction``); what remains: the Coulomb part
+        # where the joint is too slow for its sign to be known, 10 % of the rest, and the
+        # viscous part of the velocity's noise
+        slow = 1.0 - np.abs(np.tanh(v / self.v_eps))
+        bound = self.coulomb * (slow + 0.1) + self.viscous * 3 * self.sigma_v
         if self.plant_settings.torque_delay_s > 0 and self.tau_prev is not None:
             rate = np.abs(np.asarray(tau) - self.tau_prev) / self.period
             bound = bound + rate * self.plant_settings.torque_delay_s
@@ -322,11 +334,16 @@ class Monitoring:
         S, bound = self._joint_torque_covariance(v, tau)
         Sj = np.asarray(self.observer.lambda_covariance(S))
         C = np.asarray(self.observer.lambda_map)  # (2k, nv) (J^T)^+
-        # each joint's error bound taken as an independent error of that size (root sum of
-        # squares through (J^T)^+; the sum of absolute values would assume every joint's
-        # friction conspires in the worst direction at once)
-        b = np.sqrt(np.square(C) @ np.square(bound))
+        # the joints' bounds add up in the worst direction (friction flips at every joint at
+        # once when the motion reverses)
+        b = np.abs(C) @ bound
         return Sj, b
+
+    def _friction(self, v: np.ndarray) -> np.ndarray:
+        """(nv) the plant's stated joint friction at the estimated velocity, Coulomb smoothed
+        over v_eps (three velocity std, at least 0.01 rad/s) plus viscous: what the observer
+        subtracts from the commanded torque."""
+        return self.coulomb * np.tanh(v / self.v_eps) + self.viscous * v
 
     def _motion_covariance(self, R: np.ndarray) -> np.ndarray:
         """(6, 6) what the estimated acceleration's noise does to F(Y) pi: the object's spatial
@@ -341,6 +358,25 @@ class Monitoring:
         Rb[:3, :3] = Rb[3:, 3:] = R.T
         G = M_o @ Rb @ self._J_a
         return self.c_filter * self.sigma_a ** 2 * (G @ G.T)
+
+    def _make_fusion(self):
+        """The fusion's Kalman filter. Its process noise per period, for forces and moments: the
+        change of the grasp wrenches the model cannot predict, from the plant's stated torque
+        noise (white per period: the wrench it moves, (J^T)^+ delta tau, changes between two
+        periods with variance 2 (J^T)^+ Sigma_tau (J^T)^+T; the largest axis of each kind, at
+        the start), and at least ``[monitor] fusion_process_noise``."""
+        mon, sens, k = self.setup.monitor, self.sens, self.k
+        C = np.asarray(self.observer.lambda_map)  # (2k, nv)
+        per_axis = np.sqrt(2.0) * self.plant_settings.torque_noise * np.linalg.norm(C, axis=1)
+        force = np.r_[np.arange(3), k + np.arange(3)]
+        moment = np.r_[3 + np.arange(3), k + 3 + np.arange(3)]
+        qf, qm = mon.fusion_process_noise
+        floor = 1e-6
+        return WrenchFusion(k, force_noise=max(sens.noise_force, floor),
+                            moment_noise=max(sens.noise_moment, floor),
+                            q_abs=(max(qf, float(per_axis[force].max())),
+                                   max(qm, float(per_axis[moment].max()))),
+                            q_rel=mon.fusion_relative_noise, period=self.period)
 
     def _wrench_map(self, p_a, p_b, R, p) -> np.ndarray:
         """(6, 2k) the linear map lambda -> w of ``object_wrench_on_object``, column by column."""
@@ -398,8 +434,21 @@ class Monitoring:
         mass_std, com_std = float(np.asarray(idf.std)[0]), np.asarray(idf.com_std)
         ok = idf.identified
         com_ok = [ok["com_x"], ok["com_y"], ok["com_z"]]
+        # Converged: the posterior std under the thresholds, and the estimate steady within them
+        # over the last CONVERGENCE_WINDOW_S (the std alone trusts every sample as independent;
+        # the filtered readings and the regressor's estimated accelerations are not).
+        self._ident_history.append((t, mass, com.copy()))
+        while self._ident_history[0][0] < t - CONVERGENCE_WINDOW_S:
+            self._ident_history.pop(0)
+        masses = np.array([h[1] for h in self._ident_history])
+        coms = np.array([h[2] for h in self._ident_history])
+        axes = np.flatnonzero(com_ok)
+        steady = (t - self._ident_history[0][0] >= CONVERGENCE_WINDOW_S - 0.5 * self.period
+                  and np.ptp(masses) < ident.converged_mass_std * mass
+                  and (axes.size == 0 or np.max(np.ptp(coms[:, axes], axis=0)) < ident.converged_com_std))
         converged = bool(ok["mass"] and mass_std < ident.converged_mass_std * mass and any(com_ok)
-                         and all(s < ident.converged_com_std for s, o in zip(com_std, com_ok) if o))
+                         and all(s < ident.converged_com_std for s, o in zip(com_std, com_ok) if o)
+                         and steady)
         if converged and ident.update_model and not self.model_updates:
             self.model_updates.append({"t_s": t, "object": idf.object_model()})
         return {"ident_mass": mass, "ident_com": com, "ident_mass_std": mass_std,
