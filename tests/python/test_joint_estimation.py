@@ -85,8 +85,8 @@ class Plant:
 def run_hold(system, lambda_c, gain=50.0, dt=1e-3, duration=1.5, offset=0.1):
     """The arms start `offset` away from the reference configuration and are pulled back by a
     computed-torque PD, g + M (kp e - kd v) (each joint at 10 rad/s, critically damped; held over
-    each period). Returns the observer, the reference filter
-    (FirstOrderFilter fed with the trapezoid mean of the sampled tau_ext), the plant and q."""
+    each period). Returns the observer, the plant, the last q and max |r - y|, y the
+    FirstOrderFilter fed with the trapezoid mean of the sampled tau_ext."""
     plant = Plant(system, lambda_c)
     q_ref = np.asarray(system.reference_configuration)
     q = q_ref + offset * np.cos(np.arange(system.nv))
@@ -193,7 +193,7 @@ def test_first_order_filter_api():
     assert_close(f.value, [0.5, 0.5], 0, "reset")
 
 
-# --- JointStateEstimator ---------------------------------------------------------------------------
+# --- JointStateEstimator --------------------------------------------------------------------------
 
 
 def test_quadratic_is_tracked_exactly_and_shapes():
@@ -237,7 +237,7 @@ def test_noise_errors_within_three_stationary_std():
     assert np.all(rms > est.stationary_std / 3), (rms, est.stationary_std)
 
 
-# --- errors ----------------------------------------------------------------------------------------
+# --- errors ---------------------------------------------------------------------------------------
 
 
 def test_observer_bad_arguments(planar):
@@ -251,7 +251,8 @@ def test_observer_bad_arguments(planar):
         bimanual.MomentumObserver(planar, [1.0, 2.0], 1e-3)
     with pytest.raises(bimanual.InvalidArgumentError, match=r"^period: expected a finite"):
         bimanual.MomentumObserver(planar, 10.0, -1e-3)
-    with pytest.raises(bimanual.ArgumentTypeError, match=r"^system: expected a bimanual\.SystemModel"):
+    with pytest.raises(bimanual.ArgumentTypeError,
+                       match=r"^system: expected a bimanual\.SystemModel"):
         bimanual.MomentumObserver(None, 10.0, 1e-3)
     with pytest.raises(bimanual.ArgumentTypeError, match=r"^period: expected a real number"):
         bimanual.MomentumObserver(planar, 10.0, "fast")
