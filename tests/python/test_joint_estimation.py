@@ -165,6 +165,27 @@ def test_step_response_time_constant(planar):
     assert 1 - (1 - K * dt) ** n_tau == pytest.approx(1 - math.exp(-1.0), abs=K * dt)
 
 
+def test_actuation_enters_as_s_transpose_tau():
+    """A non-identity S (nu = nv, invertible): the observer integrates S^T tau, so with
+    tau = S^-T (g - J^T lambda) the arms stay at rest and r is the same step response."""
+    system = bimanual.paper_planar_system()
+    S = np.eye(system.nv) + 0.3 * np.diag(np.ones(system.nv - 1), 1)  # (nu, nv)
+    system.actuation = S
+    K, dt = 25.0, 1e-3
+    plant = Plant(system, LAMBDA_PLANAR)
+    q = np.asarray(system.reference_configuration)
+    v = np.zeros(system.nv)
+    observer = bimanual.MomentumObserver(system, K, dt)
+    observer.reset(q, v)
+    tau = np.linalg.solve(S.T, plant.gravity(q) - plant.external_torque(q))
+    for n in range(1, 41):
+        q, v = plant.step(q, v, tau, dt, substeps=1)
+        observer.update(q, v, tau)
+    assert_close(observer.residual, (1 - (1 - K * dt) ** 40) * plant.external_torque(q), 1e-9,
+                 "r with S != I")
+    assert np.max(np.abs(v)) < 1e-9
+
+
 def test_stationary_variance_formula_and_monte_carlo():
     K, dt, sigma = 100.0, 1e-3, 0.3
     var = bimanual.MomentumObserver.stationary_variance(K, dt, sigma)
