@@ -85,8 +85,8 @@ class Plant:
 def run_hold(system, lambda_c, gain=50.0, dt=1e-3, duration=1.5, offset=0.1):
     """The arms start `offset` away from the reference configuration and are pulled back by a
     computed-torque PD, g + M (kp e - kd v) (each joint at 10 rad/s, critically damped; held over
-    each period). Returns the observer, the reference filter
-    (FirstOrderFilter fed with the trapezoid mean of the sampled tau_ext), the plant and q."""
+    each period). Returns the observer, the plant, the last q and max |r - y|, y the
+    FirstOrderFilter fed with the trapezoid mean of the sampled tau_ext."""
     plant = Plant(system, lambda_c)
     q_ref = np.asarray(system.reference_configuration)
     q = q_ref + offset * np.cos(np.arange(system.nv))
@@ -165,6 +165,27 @@ def test_step_response_time_constant(planar):
     assert 1 - (1 - K * dt) ** n_tau == pytest.approx(1 - math.exp(-1.0), abs=K * dt)
 
 
+def test_actuation_enters_as_s_transpose_tau():
+    """A non-identity S (nu = nv, invertible): the observer integrates S^T tau, so with
+    tau = S^-T (g - J^T lambda) the arms stay at rest and r is the same step response."""
+    system = bimanual.paper_planar_system()
+    S = np.eye(system.nv) + 0.3 * np.diag(np.ones(system.nv - 1), 1)  # (nu, nv)
+    system.actuation = S
+    K, dt = 25.0, 1e-3
+    plant = Plant(system, LAMBDA_PLANAR)
+    q = np.asarray(system.reference_configuration)
+    v = np.zeros(system.nv)
+    observer = bimanual.MomentumObserver(system, K, dt)
+    observer.reset(q, v)
+    tau = np.linalg.solve(S.T, plant.gravity(q) - plant.external_torque(q))
+    for n in range(1, 41):
+        q, v = plant.step(q, v, tau, dt, substeps=1)
+        observer.update(q, v, tau)
+    assert_close(observer.residual, (1 - (1 - K * dt) ** 40) * plant.external_torque(q), 1e-9,
+                 "r with S != I")
+    assert np.max(np.abs(v)) < 1e-9
+
+
 def test_stationary_variance_formula_and_monte_carlo():
     K, dt, sigma = 100.0, 1e-3, 0.3
     var = bimanual.MomentumObserver.stationary_variance(K, dt, sigma)
@@ -193,7 +214,7 @@ def test_first_order_filter_api():
     assert_close(f.value, [0.5, 0.5], 0, "reset")
 
 
-# --- JointStateEstimator ---------------------------------------------------------------------------
+# --- JointStateEstimator --------------------------------------------------------------------------
 
 
 def test_quadratic_is_tracked_exactly_and_shapes():
@@ -237,7 +258,7 @@ def test_noise_errors_within_three_stationary_std():
     assert np.all(rms > est.stationary_std / 3), (rms, est.stationary_std)
 
 
-# --- errors ----------------------------------------------------------------------------------------
+# --- errors ---------------------------------------------------------------------------------------
 
 
 def test_observer_bad_arguments(planar):
@@ -251,7 +272,8 @@ def test_observer_bad_arguments(planar):
         bimanual.MomentumObserver(planar, [1.0, 2.0], 1e-3)
     with pytest.raises(bimanual.InvalidArgumentError, match=r"^period: expected a finite"):
         bimanual.MomentumObserver(planar, 10.0, -1e-3)
-    with pytest.raises(bimanual.ArgumentTypeError, match=r"^system: expected a bimanual\.SystemModel"):
+    with pytest.raises(bimanual.ArgumentTypeError,
+                       match=r"^system: expected a bimanual\.SystemModel"):
         bimanual.MomentumObserver(None, 10.0, 1e-3)
     with pytest.raises(bimanual.ArgumentTypeError, match=r"^period: expected a real number"):
         bimanual.MomentumObserver(planar, 10.0, "fast")
