@@ -321,7 +321,7 @@ void bindMonitor(nb::module_& m) {
           [](WrenchMonitor* self, ArrayLike k, ArrayLike period, std::optional<ArrayLike> pi_in,
              std::optional<ArrayLike> Sigma_pi_in, ArrayLike alpha, ArrayLike persistence,
              ArrayLike force_range, ArrayLike moment_range, ArrayLike dropout_samples,
-             ArrayLike settle_time) {
+             ArrayLike settle_time, ArrayLike isolation_window) {
             WrenchMonitorSettings s;
             s.k = intArg(k, "k", 1, 12, "3 planar or 6 spatial");
             s.period = numberArg(period, "period");
@@ -331,6 +331,7 @@ void bindMonitor(nb::module_& m) {
             s.moment_range = numberArg(moment_range, "moment_range");
             s.dropout_samples = intArg(dropout_samples, "dropout_samples", 1, 1000000, "samples");
             s.settle_time = numberArg(settle_time, "settle_time");
+            s.isolation_window = numberArg(isolation_window, "isolation_window");
             const Vec pi = parameterVector(pi_in, "pi");
             const Mat Sigma_pi =
                 Sigma_pi_in ? covarianceArg(*Sigma_pi_in, 10, "Sigma_pi") : Mat::Zero(10, 10);
@@ -340,13 +341,14 @@ void bindMonitor(nb::module_& m) {
           "alpha"_a = 1e-7, "persistence"_a = 3,
           "force_range"_a = std::numeric_limits<double>::infinity(),
           "moment_range"_a = std::numeric_limits<double>::infinity(), "dropout_samples"_a = 1,
-          "settle_time"_a = 0.05,
+          "settle_time"_a = 0.05, "isolation_window"_a = 0.05,
           "k: 3 or 6; period: control period [s]; pi: the object's 10 inertial parameters (m, "
           "m c, I about the reference origin), Sigma_pi their covariance (default 0); alpha: "
           "false-alarm probability per sample and test; persistence: samples over a threshold "
           "before a decision; force_range [N], moment_range [N m]: the sensors' range per axis; "
           "dropout_samples: missing samples that make a dropout; settle_time [s]: how long an "
-          "object change keeps refitting dm.")
+          "object change keeps refitting dm; isolation_window [s]: a sensor fault whose run began at "
+          "most this long after an object event's start withdraws the event.")
       .def(
           "update",
           [](WrenchMonitor& mon, ArrayLike t, ArrayLike y, ArrayLike y_filtered,

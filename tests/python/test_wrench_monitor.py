@@ -316,6 +316,8 @@ def test_monitor_bad_arguments():
         bimanual.WrenchMonitor(6, DT, pi=pi, Sigma_pi=np.eye(3))
     with pytest.raises(bimanual.InvalidArgumentError, match=r"period: expected a finite positive number"):
         bimanual.WrenchMonitor(6, -1.0, pi=pi)
+    with pytest.raises(bimanual.InvalidArgumentError, match=r"isolation_window: expected a finite number >= 0"):
+        bimanual.WrenchMonitor(6, DT, pi=pi, isolation_window=-1.0)
     monitor = bimanual.WrenchMonitor(6, DT, pi=pi)
     good = dict(t=0.0, y=np.zeros(12), y_filtered=np.zeros(12), Sigma_y=np.eye(12),
                 lambda_j=np.zeros(12), Sigma_j=np.eye(12))
