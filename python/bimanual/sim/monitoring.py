@@ -254,7 +254,7 @@ class Monitoring:
             self.state = self.monitor.update(t=t, y=y_in, y_filtered=yf, Sigma_y=Sigma_y,
                                              lambda_j=lam_j_cmp, Sigma_j=Sigma_j, b_j=b_j,
                                              missing=(bool(missing[0]), bool(missing[1])), **obj)
-        use_sensor = ~missing & ~self.excluded & ~np.array([self.monitor_faulty(i) for i in range(2)])
+        use_sensor = ~missing & ~self.excluded  # the identification's sensors
         out = {"fusion_nees": float(self.fusion.nees(np.asarray(record.lambda_end).ravel())),
                "fused": fused.reshape(2, k), "fused_std": np.sqrt(np.diag(np.asarray(
             self.fusion.covariance))).reshape(2, k), "lambda_joint": lam_j.reshape(2, k),
@@ -364,19 +364,22 @@ class Monitoring:
         change of the grasp wrenches the model cannot predict, from the plant's stated torque
         noise (white per period: the wrench it moves, (J^T)^+ delta tau, changes between two
         periods with variance 2 (J^T)^+ Sigma_tau (J^T)^+T; the largest axis of each kind, at
-        the start), and at least ``[monitor] fusion_process_noise``."""
+        the start), and at least ``[monitor] fusion_process_noise``. The sensors' noise: their
+        datasheet's, and the process noise of their latency."""
         mon, sens, k = self.setup.monitor, self.sens, self.k
         C = np.asarray(self.observer.lambda_map)  # (2k, nv)
         per_axis = np.sqrt(2.0) * self.plant_settings.torque_noise * np.linalg.norm(C, axis=1)
         force = np.r_[np.arange(3), k + np.arange(3)]
         moment = np.r_[3 + np.arange(3), k + 3 + np.arange(3)]
-        qf, qm = mon.fusion_process_noise
+        qf = max(mon.fusion_process_noise[0], float(per_axis[force].max()))
+        qm = max(mon.fusion_process_noise[1], float(per_axis[moment].max()))
+        # A reading L periods late, moved on by the model's predicted change, still misses the
+        # unpredicted change of those L periods: its variance adds to the sensor's.
+        lat = self.latency_steps
         floor = 1e-6
-        return WrenchFusion(k, force_noise=max(sens.noise_force, floor),
-                            moment_noise=max(sens.noise_moment, floor),
-                            q_abs=(max(qf, float(per_axis[force].max())),
-                                   max(qm, float(per_axis[moment].max()))),
-                            q_rel=mon.fusion_relative_noise, period=self.period)
+        return WrenchFusion(k, force_noise=max(np.hypot(sens.noise_force, np.sqrt(lat) * qf), floor),
+                            moment_noise=max(np.hypot(sens.noise_moment, np.sqrt(lat) * qm), floor),
+                            q_abs=(qf, qm), q_rel=mon.fusion_relative_noise, period=self.period)
 
     def _wrench_map(self, p_a, p_b, R, p) -> np.ndarray:
         """(6, 2k) the linear map lambda -> w of ``object_wrench_on_object``, column by column."""
@@ -399,7 +402,10 @@ class Monitoring:
                 if self.setup.monitor.reaction == "exclude_sensor":
                     self.excluded[i] = True
         o = st["object"]
-        if o["kind"] == "none" or o["detected_time"] is None:
+        # the state of an event that is decided (between events the start of a new run over the
+        # threshold may already be set while kind and detected_time are the last event's)
+        if o["kind"] == "none" or o["detected_time"] is None or o["start_time"] is None \
+                or o["detected_time"] < o["start_time"]:
             return
         onset = float(o["start_time"])
         mine = [e for e in self.events if e.source == "object" and e.onset_s == onset]
