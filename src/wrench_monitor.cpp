@@ -250,6 +250,24 @@ FusionBandwidth fusionBandwidth(double q, double r, double period) {
   return b;
 }
 
+void WrenchFusion::setAxisNoise(const Eigen::Ref<const Eigen::VectorXd>& q_abs,
+                                const Eigen::Ref<const Eigen::VectorXd>& sensor_noise) {
+  for (int pass = 0; pass < 2; ++pass) {
+    const Eigen::Ref<const Eigen::VectorXd>& v = pass == 0 ? q_abs : sensor_noise;
+    const char* name = pass == 0 ? "q_abs" : "sensor_noise";
+    if (v.size() != n_)
+      throw InvalidArgument(std::string(name) + ": expected " + std::to_string(n_) +
+                            " entries (one per axis of [lambda_a; lambda_b]), got " +
+                            std::to_string(v.size()));
+    for (int i = 0; i < n_; ++i)
+      if (!(std::isfinite(v[i]) && v[i] > 0))
+        throw InvalidArgument(std::string(name) + ": expected finite numbers > 0, got " +
+                              detail::fmt(v[i]) + " at index " + std::to_string(i));
+  }
+  q_abs_diag_ = q_abs.array().square().matrix();
+  r_diag_ = sensor_noise.array().square().matrix();
+}
+
 WrenchFusion::WrenchFusion(const WrenchFusionSettings& settings) : settings_(settings) {
   checkTaskDimension(settings.k, "k");
   detail::checkPositive(settings.force_noise, "force_noise");

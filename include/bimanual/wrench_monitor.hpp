@@ -130,6 +130,11 @@ class WrenchFusion {
   /// The steady-state complementary filter of a force axis (`force_axis` true) or a moment axis
   /// with Q = q_abs^2 (a constant prediction, q_rel's term 0) and the sensor's R: fusionBandwidth.
   FusionBandwidth bandwidth(bool force_axis) const;
+  /// Per-axis noise levels instead of the settings' two per kind: q_abs (2k) the model's
+  /// unexplained change per step and sensor_noise (2k) each reading's std, both > 0 and finite
+  /// [N, N m]. Allocates nothing. Throws InvalidArgument naming the argument.
+  void setAxisNoise(const Eigen::Ref<const Eigen::VectorXd>& q_abs,
+                    const Eigen::Ref<const Eigen::VectorXd>& sensor_noise);
 
   int k() const { return k_; }
   const WrenchFusionSettings& settings() const { return settings_; }

@@ -283,6 +283,15 @@ void bindMonitor(nb::module_& m) {
           "y"_a, "valid"_a = nb::make_tuple(true, true),
           "Measurement update with the readings y (2k) of the sensors marked valid (a pair of "
           "bools); an invalid sensor's rows are not read (may be NaN).")
+      .def(
+          "set_axis_noise",
+          [](WrenchFusion& f, ArrayLike q_abs, ArrayLike sensor_noise) {
+            const Eigen::Index n = 2 * f.k();
+            f.setAxisNoise(vectorArg(q_abs, "q_abs", n), vectorArg(sensor_noise, "sensor_noise", n));
+          },
+          "q_abs"_a, "sensor_noise"_a,
+          "Per-axis noise levels (2k each, > 0): the model's unexplained change per step and the "
+          "readings' std [N, N m], instead of one value per kind.")
       .def_prop_ro("state", [](const WrenchFusion& f) { return Vec(f.state()); },
                    "(2k) fused lambda")
       .def_prop_ro("covariance", [](const WrenchFusion& f) { return Mat(f.covariance()); },

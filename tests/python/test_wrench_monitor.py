@@ -339,3 +339,44 @@ def test_monitor_bad_arguments():
         monitor.clear_sensor_fault(2)
     monitor.clear_sensor_fault(0)
     assert not monitor.state["sensors"][0]["faulty"]
+
+
+def test_monitor_push_while_turning_is_not_a_change_of_the_object():
+    """While the object turns, the column of m c_z (along gravity) sees the angular acceleration
+    only: without the object-change fit's prior a large delta(m c_z) explained a horizontal push
+    as a change of the object. The push must read as an external wrench."""
+    data = Data()
+    alpha = np.array([0.85, 0.0, 0.2])  # rad/s^2, about the object's axes
+    data.Y = pin.bodyRegressor(pin.Motion.Zero(), pin.Motion(np.array([0, 0, G]), alpha))
+    monitor = bimanual.WrenchMonitor(6, DT, pi=data.pi, change_radius=0.5)
+    f = np.array([0.0, 10.0, 0.0])
+    for t in range(1400):
+        push = 1000 <= t < 1200
+        w_ext = np.concatenate([f, np.zeros(3)]) if push else np.zeros(6)
+        state = monitor.update(**data.sample(t * DT, w_ext=w_ext))
+    o = state["object"]
+    assert o["kind"] == "external_wrench" and state["event_count"] == 1
+    # without the prior (a radius of a kilometre) the same data read as a change of the object
+    data = Data()
+    data.Y = pin.bodyRegressor(pin.Motion.Zero(), pin.Motion(np.array([0, 0, G]), alpha))
+    monitor = bimanual.WrenchMonitor(6, DT, pi=data.pi, change_radius=1e3)
+    for t in range(1100):
+        w_ext = np.concatenate([f, np.zeros(3)]) if t >= 1000 else np.zeros(6)
+        state = monitor.update(**data.sample(t * DT, w_ext=w_ext))
+    assert state["object"]["kind"] == "object_change"
+
+
+def test_fusion_axis_noise():
+    fusion = bimanual.WrenchFusion(6, force_noise=1.0, moment_noise=0.1, q_abs=0.1)
+    q, r = np.linspace(0.01, 0.12, 12), np.linspace(0.1, 1.2, 12)
+    fusion.set_axis_noise(q, r)
+    fusion.reset(np.zeros(12), np.diag(r**2))
+    fusion.predict(np.zeros(12))
+    assert_close(np.diag(fusion.process_noise), q**2, 1e-15, "per-axis Q")
+    P_prior = r**2 + q**2
+    fusion.update(np.ones(12), (True, True))
+    assert_close(fusion.state, P_prior / (P_prior + r**2), 1e-12, "per-axis gain")
+    with pytest.raises(bimanual.InvalidArgumentError, match=r"q_abs: expected finite numbers > 0"):
+        fusion.set_axis_noise(np.zeros(12), r)
+    with pytest.raises(bimanual.InvalidArgumentError, match=r"sensor_noise: expected 12"):
+        fusion.set_axis_noise(q, r[:6])

@@ -364,22 +364,25 @@ class Monitoring:
         change of the grasp wrenches the model cannot predict, from the plant's stated torque
         noise (white per period: the wrench it moves, (J^T)^+ delta tau, changes between two
         periods with variance 2 (J^T)^+ Sigma_tau (J^T)^+T; the largest axis of each kind, at
-        the start), and at least ``[monitor] fusion_process_noise``. The sensors' noise: their
-        datasheet's, and the process noise of their latency."""
-        mon, sens, k = self.setup.monitor, self.sens, self.k
+        the start; per axis), and at least ``[monitor] fusion_process_noise``. The sensors' noise:
+        their datasheet's, and the process noise of their latency."""
+        mon, k = self.setup.monitor, self.k
         C = np.asarray(self.observer.lambda_map)  # (2k, nv)
         per_axis = np.sqrt(2.0) * self.plant_settings.torque_noise * np.linalg.norm(C, axis=1)
         force = np.r_[np.arange(3), k + np.arange(3)]
         moment = np.r_[3 + np.arange(3), k + 3 + np.arange(3)]
-        qf = max(mon.fusion_process_noise[0], float(per_axis[force].max()))
-        qm = max(mon.fusion_process_noise[1], float(per_axis[moment].max()))
+        floors = np.tile(np.r_[np.full(3, mon.fusion_process_noise[0]),
+                               np.full(3, mon.fusion_process_noise[1])], 2)
+        q_axis = np.maximum(per_axis, floors)
         # A reading L periods late, moved on by the model's predicted change, still misses the
         # unpredicted change of those L periods: its variance adds to the sensor's.
-        lat = self.latency_steps
-        floor = 1e-6
-        return WrenchFusion(k, force_noise=max(np.hypot(sens.noise_force, np.sqrt(lat) * qf), floor),
-                            moment_noise=max(np.hypot(sens.noise_moment, np.sqrt(lat) * qm), floor),
-                            q_abs=(qf, qm), q_rel=mon.fusion_relative_noise, period=self.period)
+        r_axis = np.hypot(self.noise, np.sqrt(self.latency_steps) * q_axis)
+        fusion = WrenchFusion(k, force_noise=float(r_axis[force].max()),
+                              moment_noise=float(r_axis[moment].max()),
+                              q_abs=(float(q_axis[force].max()), float(q_axis[moment].max())),
+                              q_rel=mon.fusion_relative_noise, period=self.period)
+        fusion.set_axis_noise(q_axis, r_axis)
+        return fusion
 
     def _wrench_map(self, p_a, p_b, R, p) -> np.ndarray:
         """(6, 2k) the linear map lambda -> w of ``object_wrench_on_object``, column by column."""
