@@ -80,7 +80,8 @@ bimanual_add_test(test_structured_route)    # the k x k route against the paper'
 # counter (which replaces malloc & co. in its executable).
 bimanual_add_test(test_small_qp)            # KKT of SmallQp, infeasibility, residual check
 bimanual_add_test(test_contact_limits)      # surface-contact rows = the corner-force wrenches
-foreach(_bimanual_counted test_small_qp test_contact_limits)
+bimanual_add_test(test_object_identification)  # regressor, RLS, consistency, setObject
+foreach(_bimanual_counted test_small_qp test_contact_limits test_object_identification)
   target_sources(${_bimanual_counted} PRIVATE alloc_counter.cpp)
   target_compile_options(${_bimanual_counted} PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-fno-builtin>)
 endforeach()
