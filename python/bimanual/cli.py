@@ -156,8 +156,10 @@ def _simulate(args: argparse.Namespace) -> int:
             if sweep:
                 summary["fusion_sweep"] = sweep
     horizon = min(setup.horizon_s, 2.0)
+    # the weld study compares MuJoCo with the Pinocchio plant, which has no sensors, friction or
+    # events: it runs for the ideal plant only
     if setup.plant.type == "mujoco" and not args.short and not args.no_study \
-            and setup.grasp.contact == "rigid" \
+            and setup.grasp.contact == "rigid" and not setup.sensors.enabled \
             and horizon > metrics.SETTLE_S + 1.0 / setup.controller.rate_hz:
         grid = weld_study.grid(setup.controller.rate_hz)
         with tqdm(total=len(grid), desc="weld stiffness / step study", unit="run") as bar:

@@ -133,7 +133,10 @@ def write(log: Log, run: dict, out: Path, dpi: int, summary: dict | None = None)
     """The monitor's figures, when the run had the monitor (and the identification, the sweep)."""
     if "fused" not in log.extras:
         return []
-    files = [fig_forces(log, run, out, dpi), fig_residuals(log, run, out, dpi)]
+    files = [fig_forces(log, run, out, dpi)]
+    if np.isfinite(np.asarray(log.extras["stat_object"], dtype=float)).any() or \
+            np.isfinite(np.asarray(log.extras["stat_sensor"], dtype=float)).any():
+        files.append(fig_residuals(log, run, out, dpi))  # the tests ran ([monitor] enabled)
     if "identification" in run and "ident_mass" in log.extras:
         files.append(fig_identification(log, run, out, dpi))
     if summary and summary.get("fusion_sweep"):

@@ -83,6 +83,9 @@ class Monitoring:
 
         believed_object = full_model.ctrl.system.object
         self.make_model_free = make_model_free
+        # [monitor] enabled: the residual tests and their decisions; the estimators (encoders,
+        # observer, fusion) also run for the identification alone
+        self.tests = bool(setup.monitor.enabled)
         self.true_object = full_model.true_object
         self.model_free_from_s = None
         self._applied = False
@@ -248,7 +251,7 @@ class Monitoring:
         # The tests start once the filters have forgotten their start (the observer's r and the
         # filtered readings both start at 0 and follow the same dynamics; ten time constants) and
         # every sensor has delivered a first sample (a sensor with latency has none at first).
-        armed = t >= self.warmup_s and bool(np.all(self.arrived[self.has_sensor]))
+        armed = self.tests and t >= self.warmup_s and bool(np.all(self.arrived[self.has_sensor]))
         if armed:
             obj = dict(Y=Yf, w=w_j, Sigma_w=Sigma_w, R=R) if self._object_test else {}
             self.state = self.monitor.update(t=t, y=y_in, y_filtered=yf, Sigma_y=Sigma_y,
@@ -296,8 +299,11 @@ class Monitoring:
         reaction, and the identification's summary."""
         from bimanual.sim.events import injected_events
 
-        out = {"injected": injected_events(self.setup), "events": [e.as_dict() for e in self.events],
-               "reaction": self.setup.monitor.reaction, "model_free_from_s": self.model_free_from_s}
+        out = {}
+        if self.tests:
+            out.update(injected=injected_events(self.setup),
+                       events=[e.as_dict() for e in self.events],
+                       reaction=self.setup.monitor.reaction, model_free_from_s=self.model_free_from_s)
         if self.identifier is not None and "ident_mass" in log.extras:
             t = log.t + 1.0 / log.control_rate_hz
             out["identification"] = identification_summary(

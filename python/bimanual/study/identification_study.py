@@ -10,10 +10,12 @@ import numpy as np
 from bimanual.sim import run
 from bimanual.study import scenario
 
+#: The runs beside: the identification keeps running (the controller reads the same encoders'
+#: estimate) but never hands its result over.
 VARIANTS = {
     "true object": ["controller.object_mass_error=0.0", "controller.object_com_error=[0.0, 0.0, 0.0]",
-                    "identification.enabled=false"],
-    "wrong object kept": ["identification.enabled=false"],
+                    "identification.update_model=false"],
+    "wrong object kept": ["identification.update_model=false"],
 }
 
 
