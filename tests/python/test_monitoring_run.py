@@ -3,6 +3,7 @@ scenarios/baxter_sensors.toml, moved early so that a short run holds them all, a
 attributed within 50 ms, and the same run without them raises no alarm; the reactions; the
 identification of scenarios/baxter_unknown_box.toml."""
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -85,3 +86,23 @@ def test_identification_of_the_unknown_box():
     assert i["mass_error_pct"] < 2.0
     assert i["com_error_excited_m"] < 0.01 and len(i["com_excited_axes"]) >= 2
     assert i["model_updated_at_s"] is not None and i["model_updated_at_s"] < 3.2
+
+
+def test_simulate_command_short_reports_the_detections(tmp_path):
+    """`bimanual simulate --short` with the events inside the short horizon: summary.json's
+    run.detections, false_alarms and fused_force_error_rms, the figures and report.md."""
+    from bimanual.cli import main
+
+    out = tmp_path / "sensors"
+    sets = [a for o in EARLY + ["run.short_horizon_s=1.5"] for a in ("--set", o)]
+    assert main(["simulate", str(SENSORS), "--out", str(out), "--short", "--no-video", *sets]) == 0
+
+    r = json.loads((out / "summary.json").read_text())["run"]
+    assert [d["attributed"] for d in r["detections"]] == [True, True, True]
+    assert max(d["latency_s"] for d in r["detections"]) <= BAR_S
+    assert r["false_alarms"] == 0
+    assert set(r["fused_force_error_rms"]) == {"fused", "model", "sensor"}
+    for f in ("fusion_forces.png", "residual_tests.png", "report.md"):
+        assert (out / f).stat().st_size > 0
+    text = (out / "report.md").read_text()
+    assert "## Detections" in text and "## Force estimates" in text
