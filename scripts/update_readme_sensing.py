@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Regenerate the README's sensing section from runs of `bimanual simulate`.
 
-    python scripts/update_readme_sensing.py [--readme README.md] [--keep DIR]
+    python scripts/update_readme_sensing.py [--readme README.md] [--keep DIR | --runs DIR]
 
 Runs scenarios/baxter_sensors.toml (with its fusion sweep), the same scenario without its
 events, and scenarios/baxter_unknown_box.toml (with its identification study), then replaces
@@ -72,7 +72,7 @@ def section(events: dict, clean: dict, unknown: dict) -> str:
                   "| sensor noise | object mass error | model | sensors | fused | mean NEES (dof 12) |",
                   "| ---: | ---: | ---: | ---: | ---: | ---: |"]
         for row in sweep["rows"]:
-            lines.append(f"| {g(row['noise_force_n'])} N | {100 * row['mass_error']:.0f} % | "
+            lines.append(f"| {g(row['noise_force_n'])} N | {100 * row['mass_error'] + 0:.0f} % | "
                          f"{g(row['model_force_rms_n'])} N | {g(row['sensor_force_rms_n'])} N | "
                          f"{g(row['fused_force_rms_n'])} N | {g(row['nees_mean'])} |")
     i = unknown["run"].get("identification")
@@ -81,10 +81,12 @@ def section(events: dict, clean: dict, unknown: dict) -> str:
                   "box's mass and its CoM 5 cm off, and identifies them from the wrist sensors "
                   "during a short excitation:", "",
                   "| true mass | estimated | CoM error (excited axes " + "".join(i["com_excited_axes"])
-                  + ") | within 5 % from | model updated at |",
-                  "| ---: | ---: | ---: | ---: | ---: |",
-                  f"| {g(i['mass_true_kg'])} kg | {g(i['mass_estimated_kg'], 4)} kg | "
+                  + ") | inertia error | within 5 % from | model updated at |",
+                  "| ---: | ---: | ---: | ---: | ---: | ---: |",
+                  f"| {g(i['mass_true_kg'])} kg | {i['mass_estimated_kg']:.4f} kg "
+                  f"({g(i['mass_error_pct'], 2)} %) | "
                   f"{g(1000 * i['com_error_excited_m'] if i['com_error_excited_m'] is not None else None)} mm | "
+                  f"{g(100 * i['inertia_error_relative'], 2)} % | "
                   f"{g(i['mass_within_5pct_from_s'])} s | {g(i['model_updated_at_s'])} s |"]
         st = unknown.get("identification_study")
         if st:
@@ -98,12 +100,18 @@ def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--readme", default=str(ROOT / "README.md"))
     p.add_argument("--keep", help="keep the runs' folders here")
+    p.add_argument("--runs", help="the folders of an earlier --keep: no new runs")
     args = p.parse_args()
-    work = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="bimanual-sensing-"))
+    work = Path(args.runs or args.keep or tempfile.mkdtemp(prefix="bimanual-sensing-"))
     try:
-        events = simulate("baxter_sensors", work / "baxter_sensors")
-        clean = simulate("baxter_sensors", work / "baxter_sensors_clean", NO_EVENTS, study=False)
-        unknown = simulate("baxter_unknown_box", work / "baxter_unknown_box")
+        if args.runs:
+            events, clean, unknown = (json.loads((work / name / "summary.json").read_text())
+                                      for name in ("baxter_sensors", "baxter_sensors_clean",
+                                                   "baxter_unknown_box"))
+        else:
+            events = simulate("baxter_sensors", work / "baxter_sensors")
+            clean = simulate("baxter_sensors", work / "baxter_sensors_clean", NO_EVENTS, study=False)
+            unknown = simulate("baxter_unknown_box", work / "baxter_unknown_box")
         readme = Path(args.readme)
         text = readme.read_text()
         head, rest = text.split(BEGIN, 1)
@@ -111,7 +119,7 @@ def main() -> int:
         readme.write_text(head + BEGIN + "\n" + section(events, clean, unknown) + "\n" + END + tail)
         print(f"updated {readme}")
     finally:
-        if not args.keep:
+        if not (args.keep or args.runs):
             shutil.rmtree(work, ignore_errors=True)
     return 0
 

@@ -104,7 +104,7 @@ def fusion_sweep_section(summary: dict) -> list[str]:
     st = summary.get("fusion_sweep")
     if not st:
         return []
-    rows = [(f"{num(r['noise_force_n'])} N", f"{num(100 * r['mass_error'])} %",
+    rows = [(f"{num(r['noise_force_n'])} N", f"{num(100 * r['mass_error'] + 0.0)} %",
              f"{num(r['model_force_rms_n'])} N", f"{num(r['sensor_force_rms_n'])} N",
              f"{num(r['fused_force_rms_n'])} N",
              "-" if r["nees_mean"] is None else f"{num(r['nees_mean'])} / {r['nees_dof']}",
