@@ -7,26 +7,29 @@ the plant held tau_k:
 
 1. the encoders' reading (``[sensors]`` encoder_noise, encoder_resolution) goes through the
    ``JointStateEstimator``: (q, qdot, qddot) estimates; the controller reads (q, qdot) from it;
-2. the ``MomentumObserver`` of the arms (De Luca and Mattone 2005) turns (q, qdot, tau_k) into the
-   external joint torque and the joint side's grasp wrenches lambda_j, which use no object model;
+2. the ``MomentumObserver`` of the arms (De Luca and Mattone 2005) turns (q, qdot, tau_k minus
+   the stated joint friction) into the external joint torque and the joint side's grasp wrenches
+   lambda_j, which use no object model;
 3. the wrist readings y (``bimanual.sim.sensors``: noise, bias, latency, faults) pass through the
    observer's own first-order filter, so y_f and lambda_j are comparable (lambda_j delayed by the
    sensors' stated latency);
 4. the ``WrenchFusion`` Kalman filter predicts with the change of the controller's predicted
-   wrenches lambda_hat and corrects with the trusted sensors: the fused estimate of the wrench at
-   t_(k+1)^- (the plant's ``lambda_end`` of period k, its truth);
+   wrenches lambda_hat and corrects with the trusted sensors (a late reading moved on by the
+   model's change over its latency): the fused estimate of the wrench at t_(k+1)^- (the plant's
+   ``lambda_end`` of period k, its truth);
 5. the object's motion from the arms (``ObjectMotion``: the believed CoM frame, fixed on the
-   object) gives the regressor Y of the object's 10 inertial parameters; the wrench the hands
-   apply on the object w (from the trusted sensors, the joint side where a sensor is not trusted)
-   and Y feed the ``WrenchMonitor`` (sensor faults, pushes, object changes) and the
-   ``ObjectIdentifier`` (recursive least squares);
+   object) gives the regressor Y of the object's 10 inertial parameters, filtered like lambda_j;
+   the ``WrenchMonitor`` tests each sensor against the joint side, and the joint side's wrench
+   on the object against F(Y) pi (no sensor enters it: a sensor fault cannot look like an object
+   event); the ``ObjectIdentifier`` regresses the filtered sensors' (or the joint side's) wrench
+   on F(Y);
 6. the decisions become events (``events``), and the reaction of ``[monitor] reaction`` is applied
-   before the next step.
+   before the next step; the identified object reaches the controller once it has converged.
 
 The noise model of the tests is what the sensors' datasheet and the plant's stated imperfections
 say ([sensors], [plant]): sensor noise, the encoders' noise and resolution through the state
-estimator's stationary std, torque noise, joint friction as a bound, the sensors' latency. No
-number of a run enters a threshold.
+estimator's stationary std, torque noise, what the friction compensation leaves as a bound, the
+sensors' latency. No number of a run enters a threshold (docs/sensing.md).
 """
 
 from __future__ import annotations
