@@ -27,6 +27,9 @@ namespace {
 using Vec = Eigen::VectorXd;
 using Mat = Eigen::MatrixXd;
 
+/// The filter's size: at most 2^20 entries, a bound on the memory one call can take.
+int sizeArg(ArrayLike size) { return intArg(size, "size", 1, 1 << 20, "entries (at most 2^20)"); }
+
 /// Gains given as one number (every entry) or a vector of `size` entries (`size` < 0: any).
 Vec gainsArg(ArrayLike gains, Eigen::Index size) {
   double number = 0.0;
@@ -58,14 +61,14 @@ void bindJointEstimation(nb::module_& m) {
               if (!size)
                 throw InvalidArgument(
                     "size: expected the number of entries when gains is one number, got None");
-              new (self) FirstOrderFilter(number, dt, intArg(*size, "size", 1, 1 << 30));
+              new (self) FirstOrderFilter(number, dt, sizeArg(*size));
               return;
             }
             const Vec K = vectorArg(gains, "gains", -1, "a number or a vector of gains [1/s]");
-            if (size && intArg(*size, "size", 1, 1 << 30) != K.size())
+            if (size && sizeArg(*size) != K.size())
               throw InvalidArgument("size: expected the size of gains, " +
                                     std::to_string(K.size()) + ", got " +
-                                    std::to_string(intArg(*size, "size", 1, 1 << 30)));
+                                    std::to_string(sizeArg(*size)));
             new (self) FirstOrderFilter(K, dt);
           },
           "gains"_a.none(), "period"_a.none(), "size"_a.none() = nb::none(),
