@@ -413,6 +413,7 @@ class Monitoring:
                                          float(sensor["onset_time"]), {"fault": sensor["kind"]}))
                 if self.setup.monitor.reaction == "exclude_sensor":
                     self.excluded[i] = True
+                    self._restart_fusion_rows(i)
         o = st["object"]
         # the state of an event that is decided (between events the start of a new run over the
         # threshold may already be set while kind and detected_time are the last event's)
@@ -440,6 +441,20 @@ class Monitoring:
             self.events.append(Event(o["kind"], "object", t, onset, detail))
         if self.setup.monitor.reaction == "model_free":
             self.switch_to_model_free = True
+
+    def _restart_fusion_rows(self, i: int) -> None:
+        """Sensor i leaves the fusion: its rows restart from the model's prediction, as uncertain
+        as one reading (the faulty readings before the decision had pulled the estimate off;
+        coasting on from there would keep that offset for good)."""
+        k = self.k
+        rows = slice(i * k, (i + 1) * k)
+        x = np.array(self.fusion.state)
+        P = np.array(self.fusion.covariance)
+        x[rows] = self.lambda_hat_history[-1][rows]
+        P[rows, :] = 0.0
+        P[:, rows] = 0.0
+        P[rows, rows] = np.diag(np.square(self.noise[rows]))
+        self.fusion.reset(x, P)
 
     # --- identification ------------------------------------------------------------------------
     def _identify(self, t, Y, w, use_sensor) -> dict:
