@@ -1,12 +1,30 @@
-"""The faults and events a scenario injects ([sensors] fault_*, dropout_*; [plant] push_*,
+"""The monitor's decisions (``Event``), the faults and events a scenario injects ([sensors] fault_*, dropout_*; [plant] push_*,
 mass_change_*), and the pairing of the monitor's detections with them for the run's summary
 (``detections``, ``false_alarms``)."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import numpy as np
 
 SENSOR_NAMES = ("a", "b")
+
+
+@dataclass
+class Event:
+    """One decision of the monitor."""
+
+    kind: str  #: "sensor_fault", "external_wrench", "object_change"
+    source: str  #: "sensor_a", "sensor_b", "object"
+    detected_s: float  #: the control instant that decided [s]
+    onset_s: float  #: the first sample of the residual that decided [s]
+    detail: dict = field(default_factory=dict)
+
+    def as_dict(self) -> dict:
+        return {"kind": self.kind, "source": self.source, "detected_s": self.detected_s,
+                "onset_s": self.onset_s, **self.detail}
+
 
 #: A detection counts for an injected event when it comes at most this late [s]; later ones are
 #: false alarms (the issue's bar is 50 ms; the window only pairs detections with events).

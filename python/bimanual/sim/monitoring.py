@@ -34,7 +34,7 @@ sensors' latency. No number of a run enters a threshold (docs/sensing.md).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 
 import numpy as np
 
@@ -42,7 +42,6 @@ from bimanual._core import (
     FirstOrderFilter,
     JointStateEstimator,
     MomentumObserver,
-    ObjectIdentifier,
     ObjectMotion,
     WrenchFusion,
     WrenchMonitor,
@@ -50,10 +49,10 @@ from bimanual._core import (
     parameters_from_object,
     object_wrench_on_object,
 )
+from bimanual.sim.events import Event, injected_events
+from bimanual.sim.identification import OnlineIdentification
 
 SENSOR_NAMES = ("a", "b")
-#: The identified estimate must stay within the convergence thresholds this long [s].
-CONVERGENCE_WINDOW_S = 0.5
 
 
 def _per_joint(value, nv: int) -> np.ndarray:
@@ -61,21 +60,6 @@ def _per_joint(value, nv: int) -> np.ndarray:
     if v.size == 0:
         return np.zeros(nv)
     return np.full(nv, float(v[0])) if v.size == 1 else v
-
-
-@dataclass
-class Event:
-    """One decision of the monitor."""
-
-    kind: str  #: "sensor_fault", "external_wrench", "object_change"
-    source: str  #: "sensor_a", "sensor_b", "object"
-    detected_s: float  #: the control instant that decided [s]
-    onset_s: float  #: the first sample of the residual that decided [s]
-    detail: dict = field(default_factory=dict)
-
-    def as_dict(self) -> dict:
-        return {"kind": self.kind, "source": self.source, "detected_s": self.detected_s,
-                "onset_s": self.onset_s, **self.detail}
 
 
 class Monitoring:
@@ -128,13 +112,8 @@ class Monitoring:
                                      moment_range=sens.range_moment)
         self.motion = ObjectMotion(system, np.linalg.inv(np.asarray(believed_object.grasp_a)))
         self.gravity = np.asarray(system.gravity, dtype=float)
-        ident = setup.identification
-        self.identifier = None
-        if ident.enabled:
-            self.identifier = ObjectIdentifier(
-                believed_object, forgetting=ident.forgetting, force_noise=max(sens.noise_force, 0.05),
-                moment_noise=max(sens.noise_moment, 0.005), prior_mass_std=ident.prior_mass_std,
-                prior_com_std=ident.prior_com_std, prior_inertia_std=ident.prior_inertia_std)
+        self.identification = (OnlineIdentification(setup, believed_object, self.period)
+                               if setup.identification.enabled else None)
         # the joint side's error model: encoder noise through the estimator, torque noise,
         # joint friction (a bound), the torque's change over the delay
         c = float(MomentumObserver.stationary_variance(float(mon.observer_gain), self.period, 1.0))
@@ -155,9 +134,7 @@ class Monitoring:
         self._M, self._steps = None, 0
         self.started = False
         self.switch_to_model_free = False
-        self.model_updates: list[dict] = []
         self.arrived = np.zeros(2, dtype=bool)
-        self._ident_history: list = []
         self.warmup_s = 10.0 / mon.observer_gain
         self.reset(np.asarray(setup.q0, dtype=float))
 
@@ -273,9 +250,9 @@ class Monitoring:
                     else np.nan, "threshold_sensor": float(st.get("threshold_sensor", np.nan)),
                     "threshold_object": float(st.get("threshold_object", np.nan)),
                     "sensor_excluded": self.excluded.copy()})
-        if self.identifier is not None:
+        if self.identification is not None:
             lam_w = yf if self.setup.identification.source == "sensors" else lam_j
-            out.update(self._identify(t, Yf, A @ lam_w, use_sensor))
+            out.update(self.identification.update(t, Yf, A @ lam_w, use_sensor))
         self.started = True
         return out
 
@@ -284,8 +261,9 @@ class Monitoring:
         """The controller for the next step: the identified object once it has converged
         (``[identification] update_model``), the model-free controller after an object event
         (``[monitor] reaction = "model_free"``); else ``ctrl`` itself."""
-        if self.model_updates and not self._applied and hasattr(ctrl, "set_object"):
-            obj = self.model_updates[0]["object"]
+        update = self.identification.model_update if self.identification is not None else None
+        if update is not None and not self._applied and hasattr(ctrl, "set_object"):
+            obj = update["object"]
             ctrl.set_object(obj)
             self._applied = True
             # the tests from now on against the identified object, in the same reference frame
@@ -300,17 +278,15 @@ class Monitoring:
     def records(self, log) -> dict:
         """The run's records (``Log.records``): the injected events, the detections, the
         reaction, and the identification's summary."""
-        from bimanual.sim.events import injected_events
-
         out = {}
         if self.tests:
             out.update(injected=injected_events(self.setup),
                        events=[e.as_dict() for e in self.events],
                        reaction=self.setup.monitor.reaction, model_free_from_s=self.model_free_from_s)
-        if self.identifier is not None and "ident_mass" in log.extras:
+        if self.identification is not None and "ident_mass" in log.extras:
             t = log.t + 1.0 / log.control_rate_hz
-            out["identification"] = identification_summary(
-                self, self.true_object, t, np.asarray(log.extras["ident_mass"]))
+            out["identification"] = self.identification.summary(
+                self.true_object, t, np.asarray(log.extras["ident_mass"]))
         return out
 
     def monitor_faulty(self, i: int) -> bool:
@@ -457,72 +433,3 @@ class Monitoring:
         self.fusion.reset(x, P)
 
     # --- identification ------------------------------------------------------------------------
-    def _identify(self, t, Y, w, use_sensor) -> dict:
-        ident, idf = self.setup.identification, self.identifier
-        if t >= ident.start_s and (ident.source == "joints" or np.all(use_sensor)):
-            idf.update(Y, w)
-        est = np.asarray(idf.consistent_estimate)
-        mass = float(est[0])
-        com = est[1:4] / mass
-        mass_std, com_std = float(np.asarray(idf.std)[0]), np.asarray(idf.com_std)
-        ok = idf.identified
-        com_ok = [ok["com_x"], ok["com_y"], ok["com_z"]]
-        # Converged: the posterior std under the thresholds, and the estimate steady within them
-        # over the last CONVERGENCE_WINDOW_S (the std alone trusts every sample as independent;
-        # the filtered readings and the regressor's estimated accelerations are not).
-        self._ident_history.append((t, mass, com.copy()))
-        while self._ident_history[0][0] < t - CONVERGENCE_WINDOW_S:
-            self._ident_history.pop(0)
-        masses = np.array([h[1] for h in self._ident_history])
-        coms = np.array([h[2] for h in self._ident_history])
-        axes = np.flatnonzero(com_ok)
-        steady = (t - self._ident_history[0][0] >= CONVERGENCE_WINDOW_S - 0.5 * self.period
-                  and np.ptp(masses) < ident.converged_mass_std * mass
-                  and (axes.size == 0 or np.max(np.ptp(coms[:, axes], axis=0)) < ident.converged_com_std))
-        converged = bool(ok["mass"] and mass_std < ident.converged_mass_std * mass and any(com_ok)
-                         and all(s < ident.converged_com_std for s, o in zip(com_std, com_ok) if o)
-                         and steady)
-        if converged and ident.update_model and not self.model_updates:
-            self.model_updates.append({"t_s": t, "object": idf.object_model()})
-        return {"ident_mass": mass, "ident_com": com, "ident_mass_std": mass_std,
-                "ident_com_std": com_std, "ident_converged": converged}
-
-
-def identification_summary(monitoring: "Monitoring", true_object, t: np.ndarray,
-                           mass: np.ndarray) -> dict:
-    """The ``identification`` record of summary.json: the true and estimated mass, the CoM's
-    error [m] (all axes, and the axes the motion excited), the inertia's relative error (about
-    the CoM, Frobenius norm), the time after which the mass stays within 5 % of the true one, and
-    when the controller was given the identified object. ``t`` (N) and ``mass`` (N) the
-    estimate's history."""
-    from bimanual._core import parameters_from_object
-
-    idf = monitoring.identifier
-    X = np.asarray(true_object.grasp_a) @ np.linalg.inv(np.asarray(monitoring.prior.grasp_a))
-    truth = np.asarray(parameters_from_object(true_object, X))  # in the reference frame
-    est = np.asarray(idf.consistent_estimate)
-    c_true, c_est = truth[1:4] / truth[0], est[1:4] / est[0]
-    ok = idf.identified
-    excited = np.array([ok["com_x"], ok["com_y"], ok["com_z"]], dtype=bool)
-    est_obj = idf.object_model()
-    I_true, I_est = np.asarray(true_object.inertia), np.asarray(est_obj.inertia)
-    within = np.abs(np.asarray(mass) - truth[0]) <= 0.05 * truth[0]
-    bad = np.flatnonzero(~within)
-    if not within.any():
-        t5 = None
-    elif bad.size == 0:
-        t5 = float(t[0])
-    else:
-        t5 = float(t[bad[-1] + 1]) if bad[-1] + 1 < len(t) else None
-    upd = monitoring.model_updates
-    return {"mass_true_kg": float(truth[0]), "mass_estimated_kg": float(est[0]),
-            "mass_error_pct": float(100 * abs(est[0] - truth[0]) / truth[0]),
-            "com_error_m": float(np.linalg.norm(c_est - c_true)),
-            "com_error_excited_m": float(np.linalg.norm((c_est - c_true)[excited])) if excited.any() else None,
-            "com_excited_axes": [a for a, e in zip("xyz", excited) if e],
-            "com_true_m": c_true.tolist(), "com_estimated_m": c_est.tolist(),
-            "inertia_error_relative": float(np.linalg.norm(I_est - I_true) / np.linalg.norm(I_true)),
-            "mass_within_5pct_from_s": t5,
-            "model_updated_at_s": float(upd[0]["t_s"]) if upd else None,
-            "information_eigenvalues": np.asarray(idf.information_eigenvalues).tolist(),
-            "identified": dict(ok), "samples": int(idf.samples)}
