@@ -250,6 +250,8 @@ void bindMonitor(nb::module_& m) {
             }
             s.q_rel = numberArg(q_rel, "q_rel");
             s.period = numberArg(period, "period");
+            detail::checkPositive(s.q_abs_force, "q_abs");  // the argument's name, not the field's
+            detail::checkPositive(s.q_abs_moment, "q_abs");
             new (self) WrenchFusion(s);
           },
           "k"_a, nb::kw_only(), "force_noise"_a, "moment_noise"_a, "q_abs"_a, "q_rel"_a = 0.1,

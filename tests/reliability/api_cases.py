@@ -423,8 +423,117 @@ def _model_free() -> Iterator[Case]:
                    ModelFreeController(rough)))
 
 
+def _estimation() -> Iterator[Case]:
+    """The estimators of issue 12 (joint_estimation, wrench_monitor, object_identification) and
+    Controller.set_object: every array and number argument, one at a time; an answer must be
+    finite."""
+    target = "estimators"
+    s = fx.system("baxter")
+    q, v = fx.state("baxter")[:2]
+    nv, n = s.nv, 12
+    ones = np.ones(n)
+
+    def fusion(force_noise=0.3, moment_noise=0.02, q_abs=0.1, q_rel=0.1, period=1e-3,
+               y=ones, lambda_hat=ones):
+        f = bimanual.WrenchFusion(6, force_noise=force_noise, moment_noise=moment_noise,
+                                  q_abs=q_abs, q_rel=q_rel, period=period)
+        f.reset(np.zeros(n), 1.0)
+        f.predict(lambda_hat)
+        f.update(y, (True, True))
+        return f.state
+
+    for arg, x, kind in (("force_noise", 0.3, "positive"), ("moment_noise", 0.02, "positive"),
+                         ("q_abs", 0.1, "positive"), ("q_rel", 0.1, "nonnegative"),
+                         ("period", 1e-3, "positive")):
+        yield from combine(target, "WrenchFusion", fusion, {}, arg,
+                           scalar_variants(x, **{kind: True}, huge=None))
+    for arg in ("y", "lambda_hat"):
+        yield from combine(target, "WrenchFusion", fusion, {}, arg, array_variants(ones, huge=False))
+
+    pi = bimanual.parameters_from_object(s.object)
+    eye = np.eye(n)
+
+    def monitor(alpha=1e-7, y=ones, y_filtered=ones, Sigma_y=eye, lambda_j=ones, Sigma_j=eye,
+                w=np.zeros(6), Y=None):
+        m = bimanual.WrenchMonitor(6, 1e-3, pi=pi, alpha=alpha)
+        Y = np.asarray(bimanual.object_regressor(np.eye(3), np.zeros(3), np.zeros(3), np.zeros(3),
+                                                 np.zeros(3), [0.0, 0.0, -9.81])) if Y is None else Y
+        state = m.update(t=0.0, y=y, y_filtered=y_filtered, Sigma_y=Sigma_y, lambda_j=lambda_j,
+                         Sigma_j=Sigma_j, Y=Y, w=w, Sigma_w=np.eye(6))
+        return np.array([state["d_a"], state["d_b"], state["d_o"]])
+
+    yield from combine(target, "WrenchMonitor", monitor, {}, "alpha",
+                       scalar_variants(1e-7, positive=True, huge=False))
+    for arg in ("y", "y_filtered", "lambda_j"):
+        yield from combine(target, "WrenchMonitor.update", monitor, {}, arg,
+                           array_variants(ones, huge=False))
+    for arg in ("Sigma_y", "Sigma_j"):
+        # a number (times I) is documented, and a zero covariance of one side is valid while the
+        # sum of the two stays positive definite
+        variants = ((c, label, value, True if label in ("0-d", "zeros") else ok)
+                    for c, label, value, ok in spd_variants(eye))
+        yield from combine(target, "WrenchMonitor.update", monitor, {}, arg, variants,
+                           expect=(arg, "Sigma_y, Sigma_j"))
+    yield from combine(target, "WrenchMonitor.update", monitor, {}, "w",
+                       array_variants(np.zeros(6), huge=False))
+
+    def observer(gains=20.0, q=q, v=v, tau=np.zeros(s.nu)):
+        o = bimanual.MomentumObserver(s, gains, 1e-3)
+        o.reset(q, v)
+        o.update(q, v, tau)
+        return o.lambda_estimate
+
+    yield from combine(target, "MomentumObserver", observer, {}, "gains",
+                       scalar_variants(20.0, positive=True, huge=False))
+    for arg, x in (("q", q), ("v", v), ("tau", np.zeros(s.nu))):
+        yield from combine(target, "MomentumObserver.update", observer, {}, arg,
+                           array_variants(x, huge=False))
+
+    def encoders(noise=1e-5, q_measured=q):
+        e = bimanual.JointStateEstimator(nv, 1e-3, noise=noise, jerk_density=10.0)
+        e.reset(q)
+        e.update(q_measured)
+        return e.a
+
+    yield from combine(target, "JointStateEstimator", encoders, {}, "noise",
+                       scalar_variants(1e-5, positive=True, huge=None))
+    yield from combine(target, "JointStateEstimator.update", encoders, {}, "q_measured",
+                       array_variants(q, huge=False))
+
+    R, z3 = np.eye(3), np.zeros(3)
+    motion = {"R": R, "v_lin": z3, "omega": z3, "a_lin": z3, "alpha": z3, "gravity": [0.0, 0.0, -9.81]}
+    for arg, x in motion.items():
+        if arg == "R":
+            variants = rotation_variants(R)
+        else:
+            variants = array_variants(np.asarray(x, dtype=float), huge=False)
+        yield from combine(target, "object_regressor", bimanual.object_regressor, motion, arg, variants)
+
+    Y0 = np.asarray(bimanual.object_regressor(**motion))
+
+    def identify(Y=Y0, w=np.zeros(6)):
+        idf = bimanual.ObjectIdentifier(s.object)
+        idf.update(Y, w)
+        return idf.consistent_estimate
+
+    yield from combine(target, "ObjectIdentifier.update", identify, {}, "w",
+                       array_variants(np.zeros(6), huge=False))
+    yield from combine(target, "ObjectIdentifier.update", identify, {}, "Y",
+                       array_variants(Y0, huge=False))
+
+    def set_object(object):
+        c = Controller(s)
+        c.set_object(object)
+        return fx.step_answer(c, *fx.state("baxter"))
+
+    objects = [("control", "valid", s.object, True), ("wrong type", "None", None, False),
+               ("wrong type", "str", "box", False), ("wrong type", "int", 1, False),
+               ("wrong type", "SystemModel", s, False)]
+    yield from combine(target, "Controller.set_object", set_object, {}, "object", iter(objects))
+
+
 def cases(rng: np.random.Generator) -> list:
     """Every case of this module (the rng is not needed: the states are fixed)."""
     del rng
     return [*_free_functions(), *_controller_settings(), *_controller_limits(), *_controller_methods(),
-            *_model_free()]
+            *_model_free(), *_estimation()]
