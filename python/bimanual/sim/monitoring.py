@@ -100,7 +100,10 @@ class Monitoring:
         self.filter = FirstOrderFilter(mon.observer_gain, self.period, 2 * k)
         self.filter_Y = FirstOrderFilter(mon.observer_gain, self.period, 60)
         self.noise = np.tile(np.r_[np.full(3, sens.noise_force), np.full(3, sens.noise_moment)], 2)
-        floor = 1e-6  # a noiseless sensor still gets a positive variance (rounding of the readings)
+        # a noiseless (or absent) sensor still gets a positive variance, the rounding of the
+        # readings: 1e-5 N (N m), whose variance 1e-10 passes the core's positive-definite test
+        # (1e-6 gave 1e-12, which WrenchFusion.reset refuses: [monitor] without wrist sensors)
+        floor = 1e-5
         self.noise = np.maximum(self.noise, floor)
         self.fusion = None  # made at the first sample: its process noise needs (J^T)^+
         # the identification's and the tests' frame: the believed CoM frame at the start, fixed
