@@ -174,6 +174,127 @@ def _simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+# --- bimanual sweep ------------------------------------------------------------------------------
+def _add_sweep_parser(sub) -> None:
+    p = sub.add_parser(
+        "sweep", help="run a sweep file (a base scenario, axes to vary, metrics) on Dask; write "
+                      "results.parquet, figures, summary.json and report.md",
+        description="Run the scenarios of a sweep file on a Dask cluster (by default a LocalCluster "
+                    "of one worker process per core), each in its own process with a time limit; "
+                    "one Parquet fragment per run, so an interrupted sweep resumes (--resume). "
+                    "The sweep file's keys: see docs/sweeps.md.")
+    p.add_argument("sweep", help="sweep file (TOML), e.g. sweeps/rate.toml")
+    p.add_argument("--out", default=None, help="output folder (default: results/sweeps/<name>)")
+    p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                   help="run on this Dask scheduler (started with `dask scheduler`, its workers "
+                        "with `dask worker tcp://HOST:PORT --nthreads 1`) instead of a LocalCluster")
+    p.add_argument("--workers", type=_count(1024), default=None,
+                   help="LocalCluster worker processes (default: the number of cores)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the sweep in --out: the runs recorded there are kept")
+    p.add_argument("--short", action="store_true",
+                   help="test mode: each run with its scenario's short horizon")
+    p.add_argument("--limit", type=_count(10 ** 6), default=None,
+                   help="only the first N runs of the plan")
+    p.add_argument("--timeout", type=float, default=None,
+                   help="time limit of one run [s] (default: the sweep file's timeout_s)")
+    p.add_argument("--scaling", type=_count(10 ** 4), default=None, metavar="N",
+                   help="also time the first N runs on a LocalCluster of 1 and 2 workers and on "
+                        "separate scheduler and worker processes (TCP); the table goes in the report")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=_sweep)
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    """``bimanual sweep``: plan, run on Dask, gather, report."""
+    import json
+    import math
+    import os
+    import time
+    from dataclasses import replace
+
+    from tqdm import tqdm
+
+    os.environ.setdefault("MUJOCO_GL", "osmesa")
+    from bimanual._core import InvalidArgumentError
+    from bimanual.report import sweep_figures, sweep_report
+    from bimanual.study import sweep_file, sweep_run
+
+    wall0 = time.perf_counter()
+    sweep = sweep_file.read_sweep(args.sweep, short=args.short)
+    tasks = sweep_file.plan(sweep, short=args.short)
+    if args.limit:
+        tasks = tasks[:args.limit]
+    if args.timeout is not None:
+        if not (math.isfinite(args.timeout) and 1 <= args.timeout <= 86400):
+            raise InvalidArgumentError(f"--timeout: expected seconds in [1, 86400], got "
+                                       f"{args.timeout!r}")
+        tasks = [replace(t, timeout_s=float(args.timeout)) for t in tasks]
+    out = _output_folder(args.out if args.out else str(Path("results") / "sweeps" / sweep.name))
+    scaling = None
+    scaling_file = out / "scaling.json"
+    if args.scaling:
+        from bimanual.study.sweep_cluster import scaling as measure
+
+        n = min(args.scaling, len(tasks))
+        with tqdm(total=3 * n, desc="scaling (1, 2 workers, processes)", unit="run",
+                  disable=args.no_progress) as bar:
+            scaling = measure(sweep, tasks, n, progress=lambda r: bar.update(1))
+        scaling_file.write_text(json.dumps(scaling, indent=2))
+    elif scaling_file.exists():
+        scaling = json.loads(scaling_file.read_text())
+    counts = {"ok": 0, "failed": 0}
+    bar = tqdm(total=len(tasks), desc=f"sweep {sweep.name}", unit="run", dynamic_ncols=True,
+               disable=args.no_progress)
+
+    def started(todo: int, before: int, where: str) -> None:
+        bar.reset(total=len(tasks))  # the clock starts with the cluster, the runs done before
+        bar.initial = bar.n = before  # count as done but not in the rate (nor the time left)
+        bar.set_postfix_str(f"{where}; {before} done before" if before else where)
+
+    def progress(record: dict) -> None:
+        counts["ok" if record.get("status") == "ok" else "failed"] += 1
+        bar.update(1)
+        bar.set_postfix_str(f"ok {counts['ok']}, failed {counts['failed']}")
+
+    import signal
+
+    def stop(signum, frame):  # SIGTERM (a batch system's stop) ends the sweep as Ctrl-C does
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, stop)
+    try:
+        stats = sweep_run.run_sweep(sweep, tasks, out, scheduler=args.scheduler,
+                                    workers=args.workers, resume=args.resume, progress=progress,
+                                    on_start=started)
+    except sweep_run.SweepInterrupted as e:
+        bar.close()
+        print(f"bimanual: {e} (bimanual sweep {args.sweep} --out {out} --resume)", file=sys.stderr)
+        return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        bar.close()
+    rows = sweep_run.gather(sweep, tasks, out)
+    by_id = {t.run_id: t for t in tasks}
+    worst_files = {}
+    for r in sweep_report.worst_rows(sweep, rows):
+        path = out / "worst" / f"{r['run_id']}.toml"
+        sweep_run.write_scenario(by_id[r["run_id"]], path, f"{sweep.name}_{r['run_id']}",
+                                 note=f"run {r['run_id']} of the sweep {sweep.name} "
+                                      f"({args.sweep}), status {r['status']}")
+        worst_files[r["run_id"]] = str(path) + (" --short" if args.short else "")
+    figures = sweep_figures.write_figures(sweep, rows, out)
+    execution = {**stats, "run_time_s_total": float(sum(r["wall_time_s"] or 0 for r in rows)),
+                 "invocation_wall_time_s": time.perf_counter() - wall0, "short": bool(args.short)}
+    summary = sweep_report.write_all(sweep, rows, len(tasks), execution, out, worst_files,
+                                     figures, scaling)
+    st = summary["statuses"]
+    print(f"{summary['recorded']} of {len(tasks)} runs recorded ({st['ok']} ok, "
+          f"{summary['recorded'] - st['ok']} not); wrote {out}/ in "
+          f"{time.perf_counter() - wall0:.1f} s (see {out / 'report.md'})")
+    return 0
+
+
 # --- bimanual bench: its arguments; the run is bimanual.bench.runner.main ----------------------
 
 
@@ -270,6 +391,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="test mode: shorter horizon, fewer sweep points, smaller GIF")
     rp.set_defaults(func=_reproduce)
     _add_simulate_parser(sub)
+    _add_sweep_parser(sub)
     _add_bench_parser(sub)
     args = parser.parse_args(argv)
     from bimanual._core import BimanualError

@@ -57,8 +57,9 @@ _BUILTIN_TRAJECTORY_KEYS = ("corners", "duration_s", "closed")
 
 
 # --- reading --------------------------------------------------------------------------------------
-def read_document(path) -> dict:
-    """The TOML document of a file; every reading failure is a ScenarioError naming the file."""
+def read_document(path, what: str = "a scenario file") -> dict:
+    """The TOML document of a file; every reading failure is a ScenarioError naming the file
+    (``what`` it should have been)."""
     path = Path(path)
 
     def fail(message: str) -> ScenarioError:
@@ -70,9 +71,9 @@ def read_document(path) -> dict:
     except (OSError, ValueError) as e:  # no permission, a name too long, a NUL in the name
         raise fail(f"cannot be read: {getattr(e, 'strerror', None) or e}") from None
     if kind is None:
-        raise fail("does not exist; expected a scenario file (TOML)")
+        raise fail(f"does not exist; expected {what} (TOML)")
     if kind == "folder":
-        raise fail("is a folder; expected a scenario file (TOML)")
+        raise fail(f"is a folder; expected {what} (TOML)")
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as e:
