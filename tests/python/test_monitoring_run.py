@@ -106,3 +106,14 @@ def test_simulate_command_short_reports_the_detections(tmp_path):
         assert (out / f).stat().st_size > 0
     text = (out / "report.md").read_text()
     assert "## Detections" in text and "## Force estimates" in text
+
+
+def test_the_monitor_runs_without_wrist_sensors():
+    """[monitor] with no wrist sensor: the fusion is the model alone, the joint side still tests
+    the object (the noiseless sensors' variance floor passes the fusion's positive-definite test)."""
+    r, log = summary(SENSORS, OFF + ["sensors.wrists=none", "monitor.reaction=report"], 0.3)
+    assert r["false_alarms"] == 0
+    fused = np.asarray(log.extras["fused"])
+    assert np.all(np.isfinite(fused))
+    # the model alone: the fused estimate is the prediction, carried by its own changes
+    assert np.allclose(fused[-1].ravel(), np.asarray(log.lambda_hat[-1]).ravel(), rtol=0, atol=1e-9)

@@ -237,9 +237,16 @@ class Monitoring:
         armed = self.tests and t >= self.warmup_s and bool(np.all(self.arrived[self.has_sensor]))
         if armed:
             obj = dict(Y=Yf, w=w_j, Sigma_w=Sigma_w, R=R) if self._object_test else {}
-            self.state = self.monitor.update(t=t, y=y_in, y_filtered=yf, Sigma_y=Sigma_y,
+            # a wrist without a sensor is not tested: its rows are the joint side itself (a zero
+            # residual, never missing), so it never reports a dropout nor withdraws an object event
+            y_test, yf_test, absent = y_in.copy(), yf.copy(), ~self.has_sensor
+            for i in np.flatnonzero(absent):
+                rows = slice(i * k, (i + 1) * k)
+                y_test[rows] = yf_test[rows] = np.asarray(lam_j_cmp, dtype=float).ravel()[rows]
+            flags = missing & ~absent
+            self.state = self.monitor.update(t=t, y=y_test, y_filtered=yf_test, Sigma_y=Sigma_y,
                                              lambda_j=lam_j_cmp, Sigma_j=Sigma_j, b_j=b_j,
-                                             missing=(bool(missing[0]), bool(missing[1])), **obj)
+                                             missing=(bool(flags[0]), bool(flags[1])), **obj)
         use_sensor = ~missing & ~self.excluded  # the identification's sensors
         out = {"fusion_nees": float(self.fusion.nees(np.asarray(record.lambda_end).ravel())),
                "fused": fused.reshape(2, k), "fused_std": np.sqrt(np.diag(np.asarray(
