@@ -176,13 +176,20 @@ def _simulate(args: argparse.Namespace) -> int:
 
 # --- bimanual sweep ------------------------------------------------------------------------------
 def _add_sweep_parser(sub) -> None:
+    import textwrap
+
+    from bimanual.study.sweep_file import sweep_schema_text
+
     p = sub.add_parser(
         "sweep", help="run a sweep file (a base scenario, axes to vary, metrics) on Dask; write "
                       "results.parquet, figures, summary.json and report.md",
-        description="Run the scenarios of a sweep file on a Dask cluster (by default a LocalCluster "
-                    "of one worker process per core), each in its own process with a time limit; "
-                    "one Parquet fragment per run, so an interrupted sweep resumes (--resume). "
-                    "The sweep file's keys: see docs/sweeps.md.")
+        description=textwrap.fill(
+            "Run the scenarios of a sweep file on a Dask cluster (by default a LocalCluster of "
+            "one worker process per core), each in its own process with a time limit; one "
+            "Parquet fragment per run, so an interrupted sweep resumes (--resume). Examples: "
+            "sweeps/*.toml; more in docs/sweeps.md. The sweep file's keys:", 100)
+        + "\n\n" + sweep_schema_text(),
+        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("sweep", help="sweep file (TOML), e.g. sweeps/rate.toml")
     p.add_argument("--out", default=None, help="output folder (default: results/sweeps/<name>)")
     p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
@@ -285,6 +292,7 @@ def _sweep(args: argparse.Namespace) -> int:
         worst_files[r["run_id"]] = str(path) + (" --short" if args.short else "")
     figures = sweep_figures.write_figures(sweep, rows, out)
     execution = {**stats, "run_time_s_total": float(sum(r["wall_time_s"] or 0 for r in rows)),
+                 "busy_wall_time_s": sweep_run.busy_time(rows),
                  "invocation_wall_time_s": time.perf_counter() - wall0, "short": bool(args.short)}
     summary = sweep_report.write_all(sweep, rows, len(tasks), execution, out, worst_files,
                                      figures, scaling)

@@ -261,3 +261,11 @@ def test_a_run_that_cannot_be_built_is_invalid_not_an_exception():
 def test_an_invalid_plan_limit_is_refused(tmp_path):
     with pytest.raises(InvalidArgumentError):
         sweep_file.read_sweep(write(tmp_path, sweep("horizon_s = -1.0\n")))
+
+
+def test_the_busy_time_is_the_union_of_the_runs_intervals():
+    rows = [{"finished_at": 10.0, "wall_time_s": 4.0}, {"finished_at": 12.0, "wall_time_s": 5.0},
+            {"finished_at": 11.0, "wall_time_s": 1.0},  # inside the others
+            {"finished_at": 100.0, "wall_time_s": 3.0},  # after a pause (a resumed sweep)
+            {"finished_at": None, "wall_time_s": 3.0}]
+    assert sweep_run.busy_time(rows) == pytest.approx((12.0 - 6.0) + 3.0)

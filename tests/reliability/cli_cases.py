@@ -1,4 +1,5 @@
-"""Cases of the command line: ``python -m bimanual.cli simulate / reproduce / bench / example``
+"""Cases of the command line: ``python -m bimanual.cli simulate / reproduce / bench / example /
+sweep``
 with bad flags, bad files, bad output paths, plants that diverge, and valid runs as controls.
 
 Each command runs in a scratch folder (its working directory, so a default ``results/`` lands
@@ -20,6 +21,8 @@ PLANAR = "{repo}/scenarios/planar_paper.toml"
 BAXTER = "{repo}/scenarios/baxter_box.toml"
 SIM = ("--short", "--no-video", "--out", "{tmp}/out")  #: a quick simulate run (0.5 s simulated)
 BENCH = ("bench", "--fast", "--no-scaling", "--robots", "planar", "--states", "5", "--repeats", "1")
+RATE = "{repo}/sweeps/rate.toml"
+SWEEP = ("--short", "--limit", "2", "--workers", "1", "--no-progress", "--out", "{tmp}/out")
 
 
 def cli(category: str, argv: Sequence[str], valid, expect: Sequence[str] = (), files=(),
@@ -41,7 +44,8 @@ def _controls() -> Iterator[Case]:
     yield cli("control", ["simulate", PLANAR, *SIM, "--set", "controller.type=model_free"], True)
     yield cli("control", [*BENCH, "--json", "{tmp}/bench.json"], True)
     yield cli("control", ["reproduce", "--fast", "--out", "{tmp}/out"], True)
-    for command in ("simulate", "bench", "reproduce", "example"):
+    yield cli("control", ["sweep", RATE, *SWEEP], True)
+    for command in ("simulate", "bench", "reproduce", "example", "sweep"):
         yield cli("control", [command, "--help"], True)
 
 
@@ -95,6 +99,12 @@ def _flags() -> Iterator[Case]:
     yield cli("flag", [*BENCH, "--binary", "{tmp}/not_a_program"], False, ("binary",),
               files=(("not_a_program", b"#!/bin/sh\nexit 3\n"),))
     yield cli("flag", [*BENCH, "--binary", "{tmp}/empty"], False, ("binary",), files=(("empty", b""),))
+    for flag, values in (("--workers", ("0", "-1", "abc", "1e9")), ("--limit", ("0", "x")),
+                         ("--timeout", ("nan", "0", "-5", "1e9", "abc")), ("--scaling", ("0",))):
+        for value in values:
+            yield cli("flag", ["sweep", RATE, *SWEEP, flag, value], False, (flag.strip("-"),))
+    for value in ("bogus://host:1", "tcp://127.0.0.1:9", "tcp://", "not an address"):
+        yield cli("flag", ["sweep", RATE, *SWEEP, "--scheduler", value], False, ("scheduler",))
 
 
 def _files() -> Iterator[Case]:
@@ -121,6 +131,32 @@ def _files() -> Iterator[Case]:
     for label, content, expect in edits:
         assert content not in (planar, baxter), label
         yield cli("file", ["simulate", "{tmp}/case.toml", *SIM], False, expect, (("case.toml", content),), label)
+    from runner import REPO
+
+    # in the scratch folder the base scenario is named by its absolute path
+    rate = open_bytes(RATE).replace(b"../scenarios/planar_paper.toml",
+                                    str(REPO / "scenarios" / "planar_paper.toml").encode())
+    sweeps = [("missing", "missing.toml", (), ("missing.toml",)),
+              ("empty", "sweep.toml", b"", ("metrics",)),
+              ("binary", "sweep.toml", bytes(range(256)) * 4, ("sweep.toml",)),
+              ("an unknown key", "sweep.toml", b"bogus = 1\n" + rate, ("bogus",)),
+              ("a missing base scenario", "sweep.toml",
+               rate.replace(str(REPO / "scenarios" / "planar_paper.toml").encode(), b"nothere.toml"),
+               ("nothere.toml",)),
+              ("a misspelt scenario key", "sweep.toml",
+               rate.replace(b'key = "controller.rate_hz"', b'key = "controller.rate_hzz"'),
+               ("rate_hzz",)),
+              ("an axis with two distributions", "sweep.toml",
+               rate.replace(b"values = [", b"uniform = [1.0, 2.0]\nvalues = ["), ("exactly one",)),
+              ("a negative rate", "sweep.toml", rate.replace(b"values = [100.0", b"values = [-100.0"),
+               ("rate_hz",)),
+              ("10^7 runs", "sweep.toml", rate.replace(b'set = ["controller.type=model_free"]',
+                                                       b'set = ["controller.type=model_free"]\nruns = 1000000'),
+               ("runs",))]
+    for label, name, content, expect in sweeps:
+        assert content != rate, label
+        files = ((name, content),) if content != () else ()
+        yield cli("file", ["sweep", "{tmp}/" + name, *SWEEP], False, expect, files, label)
     # without --out: the default results/<name> must stay under results/
     outside = planar.replace(b'name = "planar_paper"', b'name = "a/../../b"')
     yield cli("output path", ["simulate", "{tmp}/case.toml", "--short", "--no-video"], False, ("name",),
@@ -139,6 +175,9 @@ def _outputs() -> Iterator[Case]:
         yield cli("output path", [*BENCH, "--json", out + "/bench.json" if "a_file" in out else out],
                   None if out == "/dev/null" else False, ("json",), files=files)
     yield cli("output path", ["simulate", PLANAR, "--short", "--no-video", "--out", ""], None, ("out",))
+    for out, files in outs[:3]:
+        yield cli("output path", ["sweep", RATE, *SWEEP[:-2], "--out", out], False, ("out",),
+                  files=files)
 
 
 def open_bytes(path: str) -> bytes:

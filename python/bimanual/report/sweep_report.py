@@ -124,7 +124,10 @@ def markdown(summary: dict, figures: dict, sweep) -> str:
     lines += [f"Sweep file `{s['sweep_file']}`: {s['planned']} runs planned, {s['recorded']} "
               f"recorded. Ran on {ex.get('where') or '—'}; this invocation ran {ex.get('ran', 0)} "
               f"runs in {num(ex.get('wall_time_s', 0.0), 3)} s ({ex.get('done_before', 0)} were done "
-              f"before it).", ""]
+              f"before it). Over all invocations, runs were going for "
+              f"{num(ex.get('busy_wall_time_s', 0.0), 3)} s of wall time (the union of the runs' "
+              f"intervals: an interrupted sweep's pause is not counted); the runs' own times add "
+              f"up to {num(ex.get('run_time_s_total', 0.0), 3)} s.", ""]
     lines += ["## Outcomes", ""]
     lines += table(["status", "runs"], [[k, v] for k, v in s["statuses"].items() if v or k == "ok"])
     lines += ["", f"Runs that ended abnormally (crashed, timed out, NaN in the summary): "

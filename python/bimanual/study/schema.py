@@ -329,10 +329,11 @@ def _toml(value) -> str:
     return str(value)
 
 
-def schema_text(width: int = 34, line_width: int = 100) -> str:
-    """Every key: ``key = default  [unit] meaning; range or choices``, one table after another."""
+def schema_text(width: int = 34, line_width: int = 100, cls: type = Scenario) -> str:
+    """Every key: ``key = default  [unit] meaning; range or choices``, one table after another
+    (of a scenario file, or of another file read the same way, e.g. a sweep file)."""
     lines = []
-    for k in schema_keys():
+    for k in schema_keys(cls):
         if k.is_table or k.is_table_list:
             head = f"[[{dotted(k.path)}]]" if k.is_table_list else f"[{dotted(k.path)}]"
             lines += ["", f"{head:<{width}}{k.doc}"]

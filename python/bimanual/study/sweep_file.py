@@ -380,6 +380,20 @@ def read_sweep(path, short: bool = False) -> Sweep:
     return sweep
 
 
+def sweep_schema_text() -> str:
+    """The sweep file's keys (as ``schema_text`` lists a scenario's), with the two keys of an axis
+    that hold any TOML values."""
+    from bimanual.study.schema import schema_text
+
+    text = schema_text(cls=SweepSpec)
+    extra = ("  values                          grid: the values, any TOML values (numbers, "
+             "strings, lists,\n                                  inline tables of keys)\n"
+             "  choice                          random: one of these, uniformly (any TOML "
+             "values, as values)\n")
+    return text.replace("[[groups[0].axes]]", "[[groups.axes]]  ").replace(
+        "\n  label = ", "\n" + extra + "  label = ")
+
+
 def group_size(g: Group) -> int:
     grid = math.prod(len(a.params) for a in g.axes if a.grid)
     return grid * g.runs

@@ -54,6 +54,7 @@ def write_fragment(out: Path, task: Task, record: dict) -> Path:
         "wall_time_s": float(record.get("wall_time_s") or 0.0),
         "run_time_s": float(record.get("run_time_s") or 0.0),
         "host": str(record.get("host") or ""),
+        "finished_at": time.time(),  # [s since the epoch] when the client recorded it
         "overrides": json.dumps(list(task.overrides)),
         "axes": json.dumps(task.axes, allow_nan=True),
         "summary": json.dumps(record.get("summary"), allow_nan=True),
@@ -78,6 +79,8 @@ def read_fragments(out: Path) -> Dict[str, dict]:
             row = pq.read_table(path).to_pylist()[0]
         except Exception:  # noqa: BLE001  a damaged file: the run is not done
             continue
+        if row.get("finished_at") is None:  # a fragment of an earlier layout: its file's time
+            row["finished_at"] = path.stat().st_mtime
         rows[row["run_id"]] = row
     return rows
 
@@ -249,6 +252,20 @@ def succeeded(status: str, values: dict, sweep: Sweep) -> bool:
     return True
 
 
+def busy_time(rows: List[dict]) -> float:
+    """[s] the time during which at least one run was going: the union of the runs' intervals
+    (the pause of an interrupted and resumed sweep is not in it)."""
+    spans = sorted((r["finished_at"] - (r["wall_time_s"] or 0.0), r["finished_at"]) for r in rows
+                   if r.get("finished_at") is not None)
+    total, end = 0.0, -math.inf
+    for a, b in spans:
+        if b <= end:
+            continue
+        total += b - max(a, end)
+        end = b
+    return total
+
+
 def gather(sweep: Sweep, tasks: List[Task], out: Path) -> List[dict]:
     """The rows of the current tasks' fragments, written to ``out/results.parquet``."""
     pa, pq = _pa()
@@ -261,8 +278,9 @@ def gather(sweep: Sweep, tasks: List[Task], out: Path) -> List[dict]:
         summary = json.loads(row["summary"]) if row["summary"] else None
         values = {m.name: (metric_value(summary, m) if summary is not None else None)
                   for m in sweep.spec.metrics}
-        flat = {k: row[k] for k in ("run_id", "group", "index", "seed", "status", "error",
-                                    "wall_time_s", "run_time_s", "host", "overrides")}
+        flat = {k: row.get(k) for k in ("run_id", "group", "index", "seed", "status", "error",
+                                        "wall_time_s", "run_time_s", "host", "finished_at",
+                                        "overrides")}
         flat.update(_axis_columns(json.loads(row["axes"])))
         flat.update({f"metric:{k}": v for k, v in values.items()})
         flat["success"] = succeeded(row["status"], values, sweep)
