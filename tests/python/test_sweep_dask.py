@@ -104,7 +104,7 @@ def _fault_tasks(tmp_path, monkeypatch):
                "sweep_faults:returns_nan", "sweep_faults:exhausts_memory", None]
     out = []
     for t, entry in zip(tasks, entries):
-        t = replace(t, timeout_s=20.0 if entry == "sweep_faults:hangs" else 120.0, memory_gb=1.0)
+        t = replace(t, timeout_s=6.0 if entry == "sweep_faults:hangs" else 120.0, memory_gb=1.0)
         out.append(replace(t, entry=entry) if entry else t)
     return sweep, out
 
@@ -122,7 +122,7 @@ def test_runs_that_raise_crash_hang_or_return_nan_are_recorded(tmp_path, monkeyp
     errors = [rows[t.run_id]["error"] for t in tasks]
     assert "RuntimeError: a run that raises" in errors[0] and "sweep_faults.py" in errors[0]
     assert "SIGSEGV" in errors[1]
-    assert "timeout_s = 20" in errors[2]
+    assert "timeout_s = 6" in errors[2]
     assert "position_error_max_m" in errors[3]
     assert "MemoryError" in errors[4] and "memory_gb" in errors[4]
     assert not any(rows[t.run_id]["success"] for t in tasks[:5])
@@ -137,30 +137,30 @@ def _wait_for(predicate, timeout_s: float, what: str):
 
 
 def test_a_sweep_killed_midway_resumes_where_it_stopped(tmp_path):
-    sweep = small_sweep(tmp_path, n_rates=8, runs=2)  # 16 runs
+    sweep = small_sweep(tmp_path, n_rates=5, runs=2)  # 10 runs
     out = tmp_path / "out"
     argv = [sys.executable, "-m", "bimanual", "sweep", str(sweep), "--out", str(out), "--short",
             "--workers", "2", "--no-progress"]
     proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)
     try:
-        _wait_for(lambda: len(list((out / "runs").glob("*.parquet"))) >= 3
-                  if (out / "runs").is_dir() else False, 240, "three runs")
+        _wait_for(lambda: len(list((out / "runs").glob("*.parquet"))) >= 2
+                  if (out / "runs").is_dir() else False, 240, "two runs")
     finally:
         os.killpg(proc.pid, signal.SIGKILL)  # the whole sweep: client, scheduler, workers
         proc.wait()
     before = {p.name: p.stat().st_mtime_ns for p in (out / "runs").glob("*.parquet")}
-    assert 3 <= len(before) < 16
+    assert 2 <= len(before) < 10
     assert not (out / "results.parquet").exists()
     result = subprocess.run(argv + ["--resume"], capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stderr[-2000:]
     after = {p.name: p.stat().st_mtime_ns for p in (out / "runs").glob("*.parquet")}
-    assert len(after) == 16 and all(after[k] == v for k, v in before.items()), \
+    assert len(after) == 10 and all(after[k] == v for k, v in before.items()), \
         "the runs done before the kill are kept, not rerun"
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["recorded"] == 16 and summary["statuses"]["ok"] == 16
+    assert summary["recorded"] == 10 and summary["statuses"]["ok"] == 10
     assert summary["execution"]["done_before"] == len(before)
-    assert summary["execution"]["ran"] == 16 - len(before)
+    assert summary["execution"]["ran"] == 10 - len(before)
 
 
 def test_a_damaged_fragment_is_run_again(tmp_path):

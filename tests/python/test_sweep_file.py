@@ -5,6 +5,7 @@ scenario texts read back to the same values, and sweeps/rate.toml as the paper's
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -269,3 +270,41 @@ def test_the_busy_time_is_the_union_of_the_runs_intervals():
             {"finished_at": 100.0, "wall_time_s": 3.0},  # after a pause (a resumed sweep)
             {"finished_at": None, "wall_time_s": 3.0}]
     assert sweep_run.busy_time(rows) == pytest.approx((12.0 - 6.0) + 3.0)
+
+
+# --- generated sweep files: any key of any table set to any TOML value ----------------------------
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+_SCALARS = st.one_of(st.booleans(), st.integers(-10 ** 20, 10 ** 20),
+                     st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=12))
+_VALUES = st.recursive(_SCALARS, lambda inner: st.one_of(
+    st.lists(inner, max_size=4), st.dictionaries(st.sampled_from(["a", "key", "values"]), inner,
+                                                 max_size=3)), max_leaves=8)
+_TABLES = [(), ("axes", 0), ("metrics", 0), ("report",), ("success", 0)]
+_NAMES = ["name", "scenario", "set", "runs", "seed", "seed_keys", "horizon_s", "timeout_s",
+          "memory_gb", "key", "label", "values", "range", "logrange", "uniform", "normal",
+          "loguniform", "ball", "size", "labels", "choice", "reduce", "scale", "unit", "metric",
+          "max", "min", "map", "worst_by", "worst", "bins", "groups", "axes", "metrics", "bogus"]
+
+
+@settings(max_examples=int(os.environ.get("BIMANUAL_SWEEP_EXAMPLES", 150)), deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(table=st.sampled_from(_TABLES), name=st.sampled_from(_NAMES), value=_VALUES)
+def test_a_generated_sweep_file_is_read_or_refused_by_name(tmp_path_factory, table, name, value):
+    doc = tomllib.loads((REPO / "sweeps" / "rate.toml").read_text())
+    doc["scenario"] = str(PLANAR)
+    doc["success"] = [{"metric": "force error max, y", "max": 50.0}]
+    node = doc
+    for part in table:
+        node = node[part]
+    node[name] = value
+    path = tmp_path_factory.mktemp("gen") / "gen.toml"
+    path.write_text(toml_text.document(doc))
+    try:
+        s = sweep_file.read_sweep(path)
+    except ScenarioError as e:
+        assert str(path) in str(e) or str(PLANAR) in str(e), str(e)
+        return
+    tasks = sweep_file.plan(s)
+    assert 1 <= len(tasks) <= sweep_file.MAX_RUNS
+    assert len({t.run_id for t in tasks}) == len(tasks)
