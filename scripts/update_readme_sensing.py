@@ -19,6 +19,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from readme_section import replace_section
+
 ROOT = Path(__file__).resolve().parents[1]
 BEGIN, END = "<!-- sensing:begin -->", "<!-- sensing:end -->"
 NO_EVENTS = ["sensors.fault_kind=none", "plant.push_time_s=inf", "plant.mass_change_time_s=inf"]
@@ -113,10 +115,7 @@ def main() -> int:
             clean = simulate("baxter_sensors", work / "baxter_sensors_clean", NO_EVENTS, study=False)
             unknown = simulate("baxter_unknown_box", work / "baxter_unknown_box")
         readme = Path(args.readme)
-        text = readme.read_text()
-        head, rest = text.split(BEGIN, 1)
-        _, tail = rest.split(END, 1)
-        readme.write_text(head + BEGIN + "\n" + section(events, clean, unknown) + "\n" + END + tail)
+        replace_section(readme, BEGIN, END, section(events, clean, unknown))
         print(f"updated {readme}")
     finally:
         if not (args.keep or args.runs):

@@ -21,6 +21,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+from readme_section import replace_section
+
 ROOT = Path(__file__).resolve().parents[1]
 BEGIN, END = "<!-- sweeps:begin -->", "<!-- sweeps:end -->"
 FIGURE = ROOT / "docs" / "figures" / "robustness_success_map.png"
@@ -112,10 +114,7 @@ def main() -> int:
                                 for name in ("reproduce", "rate", "robustness"))
         shutil.copyfile(work / "robustness" / "success_map.png", FIGURE)
         readme = Path(args.readme)
-        text = readme.read_text()
-        head, rest = text.split(BEGIN, 1)
-        _, tail = rest.split(END, 1)
-        readme.write_text(head + BEGIN + "\n" + section(reproduce, rate, rob) + "\n" + END + tail)
+        replace_section(readme, BEGIN, END, section(reproduce, rate, rob))
         print(f"updated {readme} and {FIGURE.relative_to(ROOT)}")
     finally:
         if not (args.keep or args.runs):

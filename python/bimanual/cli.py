@@ -225,11 +225,11 @@ def _sweep(args: argparse.Namespace) -> int:
     os.environ.setdefault("MUJOCO_GL", "osmesa")
     from bimanual._core import InvalidArgumentError
     from bimanual.report import sweep_figures, sweep_report
-    from bimanual.study import sweep_file, sweep_run
+    from bimanual.study import sweep_file, sweep_plan, sweep_run
 
     wall0 = time.perf_counter()
     sweep = sweep_file.read_sweep(args.sweep, short=args.short)
-    tasks = sweep_file.plan(sweep, short=args.short)
+    tasks = sweep_plan.plan(sweep, short=args.short)
     if args.limit:
         tasks = tasks[:args.limit]
     if args.timeout is not None:
@@ -289,7 +289,8 @@ def _sweep(args: argparse.Namespace) -> int:
         sweep_run.write_scenario(by_id[r["run_id"]], path, f"{sweep.name}_{r['run_id']}",
                                  note=f"run {r['run_id']} of the sweep {sweep.name} "
                                       f"({args.sweep}), status {r['status']}")
-        worst_files[r["run_id"]] = str(path) + (" --short" if args.short else "")
+        worst_files[r["run_id"]] = (str(path), f"bimanual simulate {path}"
+                                    + (" --short" if args.short else ""))
     figures = sweep_figures.write_figures(sweep, rows, out)
     execution = {**stats, "run_time_s_total": float(sum(r["wall_time_s"] or 0 for r in rows)),
                  "busy_wall_time_s": sweep_run.busy_time(rows),

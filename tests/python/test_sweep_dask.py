@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 
 from bimanual import cli
-from bimanual.study import sweep_file, sweep_run
+from bimanual.study import sweep_file, sweep_plan, sweep_run
 from bimanual.study.sweep_cluster import ProcessCluster
 
 pyarrow = pytest.importorskip("pyarrow")
@@ -81,7 +81,8 @@ def test_a_small_sweep_on_a_local_cluster(tmp_path):
     assert (out / "metrics.png").stat().st_size > 0
     # each worst case is a scenario file that `bimanual simulate` runs as the sweep did
     worst = summary["worst"][0]
-    file = worst["scenario_file"].split()[0]
+    file = worst["scenario_file"]
+    assert worst["command"] == f"bimanual simulate {file} --short"
     sim = tmp_path / "sim"
     assert cli.main(["simulate", file, "--short", "--no-video", "--no-study", "--out", str(sim)]) == 0
     again = json.loads((sim / "summary.json").read_text())["run"]
@@ -99,7 +100,7 @@ def _fault_tasks(tmp_path, monkeypatch):
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join(
         [str(HERE), *filter(None, [os.environ.get("PYTHONPATH")])]))
     sweep = sweep_file.read_sweep(small_sweep(tmp_path, n_rates=6))
-    tasks = sweep_file.plan(sweep, short=True)
+    tasks = sweep_plan.plan(sweep, short=True)
     entries = ["sweep_faults:raises", "sweep_faults:segfaults", "sweep_faults:hangs",
                "sweep_faults:returns_nan", "sweep_faults:exhausts_memory", None]
     out = []
@@ -165,7 +166,7 @@ def test_a_sweep_killed_midway_resumes_where_it_stopped(tmp_path):
 
 def test_a_damaged_fragment_is_run_again(tmp_path):
     sweep = sweep_file.read_sweep(small_sweep(tmp_path, n_rates=2))
-    tasks = sweep_file.plan(sweep, short=True)
+    tasks = sweep_plan.plan(sweep, short=True)
     out = tmp_path / "out"
     sweep_run.run_sweep(sweep, tasks, out, workers=1)
     damaged = out / "runs" / f"{tasks[1].run_id}.parquet"

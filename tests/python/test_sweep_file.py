@@ -13,7 +13,7 @@ import pytest
 
 from bimanual._core import InvalidArgumentError
 from bimanual.sim import run
-from bimanual.study import paper, scenario, sweep_file, sweep_run, toml_text
+from bimanual.study import paper, scenario, sweep_file, sweep_plan, sweep_run, toml_text
 from bimanual.study.overrides import parse_override
 from bimanual.study.paper_record import run_record
 from bimanual.study.reader import ScenarioError, tomllib
@@ -65,10 +65,10 @@ ball = 0.05
 size = 3
 '''))
     s = sweep_file.read_sweep(p)
-    tasks = sweep_file.plan(s)
+    tasks = sweep_plan.plan(s)
     assert len(tasks) == 2 * 3 * 4
     assert len({t.run_id for t in tasks}) == len(tasks) and len({t.seed for t in tasks}) == len(tasks)
-    again = sweep_file.plan(sweep_file.read_sweep(p))
+    again = sweep_plan.plan(sweep_file.read_sweep(p))
     assert [t.digest for t in tasks] == [t.digest for t in again], "a plan follows from its file"
     pairs = {(t.axes["controller.kp"], t.axes["controller.kd"]) for t in tasks}
     assert pairs == {(a, b) for a in (100.0, 200.0) for b in (10.0, 20.0, 30.0)}
@@ -76,8 +76,8 @@ size = 3
         assert 0.5 <= t.axes["controller.model_free.mass"] <= 1.5
         assert np.linalg.norm(t.axes["controller.object_com_error"]) <= 0.05
         assert f"plant.seed={t.seed}" in t.overrides
-        assert t.seed == sweep_file.run_seed(7, 0, t.index)
-    other = sweep_file.plan(sweep_file.read_sweep(write(tmp_path, p.read_text().replace(
+        assert t.seed == sweep_plan.run_seed(7, 0, t.index)
+    other = sweep_plan.plan(sweep_file.read_sweep(write(tmp_path, p.read_text().replace(
         "seed = 7", "seed = 8"), "s8.toml")))
     assert [t.axes for t in other] != [t.axes for t in tasks], "another seed, other draws"
 
@@ -90,8 +90,8 @@ runs = {n}
 key = "controller.model_free.mass"
 loguniform = [0.1, 10.0]
 ''' + METRICS
-    a = sweep_file.plan(sweep_file.read_sweep(write(tmp_path, text.format(n=3), "a.toml")))
-    b = sweep_file.plan(sweep_file.read_sweep(write(tmp_path, text.format(n=9), "b.toml")))
+    a = sweep_plan.plan(sweep_file.read_sweep(write(tmp_path, text.format(n=3), "a.toml")))
+    b = sweep_plan.plan(sweep_file.read_sweep(write(tmp_path, text.format(n=9), "b.toml")))
     assert [t.axes for t in a] == [t.axes for t in b[:3]]
 
 
@@ -103,14 +103,14 @@ key = "controller.rate_hz"
 uniform = [150.0, 1100.0]
 ''')))
     step = 2.5e-4  # planar_paper.toml's
-    for t in sweep_file.plan(s):
+    for t in sweep_plan.plan(s):
         rate = t.axes["controller.rate_hz"]
         n = 1.0 / (rate * step)
         assert abs(n - round(n)) < 1e-9 and round(n) >= 1
         assert f"controller.rate_hz={toml_text.value(rate)}" in t.overrides
         scenario.build(scenario.read_scenario(t.doc, t.scenario, t.overrides))  # accepted
-    assert sweep_file.snap_rate(333.0, 5e-4) == pytest.approx(1 / (6 * 5e-4))
-    assert sweep_file.snap_rate(5000.0, 5e-4) == pytest.approx(2000.0)
+    assert sweep_plan.snap_rate(333.0, 5e-4) == pytest.approx(1 / (6 * 5e-4))
+    assert sweep_plan.snap_rate(5000.0, 5e-4) == pytest.approx(2000.0)
 
 
 def test_a_choice_of_tables_sets_several_keys_and_names_itself(tmp_path):
@@ -123,7 +123,7 @@ choice = [{controller = {type = "full_model", cost = "contact_force"}},
           {controller.type = "model_free", controller.model_free.delay_steps = 2}]
 labels = ["full, force", "model-free L=2"]
 ''')))
-    tasks = sweep_file.plan(s)
+    tasks = sweep_plan.plan(s)
     seen = {t.axes["controller"] for t in tasks}
     assert seen <= {"full, force", "model-free L=2"}
     for t in tasks:
@@ -196,7 +196,7 @@ def test_a_scenario_document_written_as_toml_reads_back_equal(name):
 
 def test_a_worst_case_file_is_the_run_it_came_from(tmp_path):
     s = sweep_file.read_sweep(REPO / "sweeps" / "robustness.toml")
-    task = sweep_file.plan(s)[503]
+    task = sweep_plan.plan(s)[503]
     path = sweep_run.write_scenario(task, tmp_path / "w.toml", "w")
     written = scenario.load_scenario(path)
     direct = scenario.read_scenario(task.doc, task.scenario, task.overrides)
@@ -223,7 +223,7 @@ def test_the_rate_sweep_is_the_reproduction_rate_study():
     """sweeps/rate.toml: the rates of `bimanual reproduce`'s sweep, each run the study's
     model-free run (settings equal; numbers equal over a short horizon)."""
     s = sweep_file.read_sweep(REPO / "sweeps" / "rate.toml")
-    tasks = sweep_file.plan(s)
+    tasks = sweep_plan.plan(s)
     settings = paper.variant_settings("paper")
     assert [t.axes["control rate [Hz]"] for t in tasks] == list(settings.sweep_rates_hz)
     for t in tasks:
@@ -250,7 +250,7 @@ def test_a_run_that_cannot_be_built_is_invalid_not_an_exception():
     from bimanual.study.sweep_child import execute
 
     s = sweep_file.read_sweep(REPO / "sweeps" / "rate.toml")
-    t = sweep_file.plan(s)[0].as_dict()
+    t = sweep_plan.plan(s)[0].as_dict()
     t["overrides"] = t["overrides"] + ["controller.rate_hz=-5.0"]
     rec = execute(t)
     assert rec["status"] == "invalid" and "rate_hz" in rec["error"]
@@ -305,6 +305,6 @@ def test_a_generated_sweep_file_is_read_or_refused_by_name(tmp_path_factory, tab
     except ScenarioError as e:
         assert str(path) in str(e) or str(PLANAR) in str(e), str(e)
         return
-    tasks = sweep_file.plan(s)
+    tasks = sweep_plan.plan(s)
     assert 1 <= len(tasks) <= sweep_file.MAX_RUNS
     assert len({t.run_id for t in tasks}) == len(tasks)

@@ -54,7 +54,7 @@ def worst_rows(sweep, rows: List[dict]) -> List[dict]:
 
 
 def summarize(sweep, rows: List[dict], planned: int, execution: dict,
-              worst_files: Dict[str, str], scaling: Optional[dict] = None) -> dict:
+              worst_files: Dict[str, tuple], scaling: Optional[dict] = None) -> dict:
     spec = sweep.spec
     statuses = {s: 0 for s in ("ok", "invalid", "diverged", "failed", "nan", "crashed", "timeout")}
     for r in rows:
@@ -88,9 +88,9 @@ def summarize(sweep, rows: List[dict], planned: int, execution: dict,
                    "error": r["error"], "seed": r["seed"],
                    "axes": {k[5:]: v for k, v in r.items() if k.startswith("axis:")},
                    "metrics": {k[7:]: v for k, v in r.items() if k.startswith("metric:")},
-                   "scenario_file": worst_files.get(r["run_id"]),
-                   "command": f"bimanual simulate {worst_files[r['run_id']]}"
-                   if r["run_id"] in worst_files else None}
+                   "scenario_file": worst_files[r["run_id"]][0] if r["run_id"] in worst_files
+                   else None,
+                   "command": worst_files[r["run_id"]][1] if r["run_id"] in worst_files else None}
                   for r in worst_rows(sweep, rows)],
         "failures": [{"run_id": r["run_id"], "status": r["status"], "error": r["error"]}
                      for r in rows if r["status"] != "ok"][:FAILURES_LISTED],
@@ -191,7 +191,7 @@ def markdown(summary: dict, figures: dict, sweep) -> str:
 
 
 def write_all(sweep, rows: List[dict], planned: int, execution: dict, out: Path,
-              worst_files: Dict[str, str], figures: dict, scaling: Optional[dict] = None) -> dict:
+              worst_files: Dict[str, tuple], figures: dict, scaling: Optional[dict] = None) -> dict:
     summary = summarize(sweep, rows, planned, execution, worst_files, scaling)
     write_summary(summary, out)
     write_text(markdown(summary, figures, sweep), Path(out) / "report.md")

@@ -1,6 +1,6 @@
 """One run of a sweep in its own process: ``python -m bimanual.study.sweep_child RESULT.json``.
 
-The task (``bimanual.study.sweep_file.Task.as_dict``) comes on stdin as JSON; the outcome goes to
+The task (``bimanual.study.sweep_plan.Task.as_dict``) comes on stdin as JSON; the outcome goes to
 RESULT.json: ``status`` (ok, invalid, diverged, failed, nan), ``error`` and the run's
 ``summary`` (as ``bimanual simulate`` writes under ``run``). A crash (a signal), a hang or an
 exhausted address space ends this process, not the Dask worker that started it

@@ -24,7 +24,8 @@ from typing import Callable, Dict, List, Optional
 import numpy as np
 
 from bimanual._core import InvalidArgumentError
-from bimanual.study.sweep_file import MetricSpec, Sweep, Task
+from bimanual.study.sweep_file import MetricSpec, Sweep
+from bimanual.study.sweep_plan import Task
 
 STATUSES = ("ok", "invalid", "diverged", "failed", "nan", "crashed", "timeout")
 FRAGMENTS = "runs"
@@ -92,6 +93,30 @@ def _worker_version() -> str:
     return getattr(bimanual, "__version__", "unknown")
 
 
+def _reachable(address: str) -> None:
+    """A tcp:// scheduler that refuses connections fails here at once (Dask's client retries
+    until its timeout)."""
+    import socket
+    from urllib.parse import urlsplit
+
+    if not address.startswith("tcp://"):
+        return
+    try:
+        parts = urlsplit(address)
+        host, port = parts.hostname, parts.port
+    except ValueError:
+        host, port = None, None
+    if not host or not port:
+        raise InvalidArgumentError(f"--scheduler: expected an address tcp://HOST:PORT, got "
+                                   f"{address!r}")
+    try:
+        socket.create_connection((host, port), timeout=10).close()
+    except OSError as e:
+        raise InvalidArgumentError(f"--scheduler: expected a running Dask scheduler at "
+                                   f"{address!r} (started with `dask scheduler`), could not "
+                                   f"connect: {e.strerror or e}") from None
+
+
 def connect(scheduler: Optional[str], workers: Optional[int]):
     """(client, cluster or None, a description)."""
     from dask.distributed import Client, LocalCluster
@@ -101,6 +126,7 @@ def connect(scheduler: Optional[str], workers: Optional[int]):
                 and "://" in scheduler:
             raise InvalidArgumentError(f"--scheduler: expected an address tcp://HOST:PORT, got "
                                        f"{scheduler!r}")
+        _reachable(scheduler)
         try:
             client = Client(scheduler, timeout="20s")
         except (OSError, TimeoutError) as e:
