@@ -48,12 +48,25 @@ def _binned(x, y, edges):
     return np.array(out).reshape(-1, 4)
 
 
-def _edges(x, bins: int):
+def _edges(x, bins: int, log: bool = False):
+    """Bin edges over the values (log-spaced for an axis drawn or spaced in log)."""
     x = x[np.isfinite(x)]
     lo, hi = (float(np.min(x)), float(np.max(x))) if x.size else (0.0, 1.0)
     if hi <= lo:
         hi = lo + 1.0
+    if log and lo > 0:
+        return np.geomspace(lo, hi, bins + 1)
     return np.linspace(lo, hi, bins + 1)
+
+
+def categorical_axes(rows: List[dict], labels: List[str]) -> List[str]:
+    """Axes whose values are names (a choice of tables, labelled values)."""
+    out = []
+    for a in labels:
+        vals = [r.get(f"axis:{a}") for r in rows if r.get(f"axis:{a}") is not None]
+        if vals and all(isinstance(v, str) for v in vals) and len(set(vals)) <= 12:
+            out.append(a)
+    return out
 
 
 def grid_curves(rows, metrics, axis: str, groups: List[str], out: Path) -> Optional[str]:
@@ -123,19 +136,50 @@ def heat_maps(rows, metrics, axes2: List[str], out: Path) -> Optional[str]:
     return save(fig, out, "heat_maps.png", DPI)
 
 
-def spread(rows, metrics, axes: List[str], groups: List[str], bins: int, out: Path) -> List[str]:
-    """Random sweeps: per metric, one panel per numeric axis (dots, binned median, band)."""
+def _categories(ax, ok, a: str, m, groups: List[str]) -> None:
+    """A named axis: per name and group, the median and the 10-90 % range of the metric."""
+    names = sorted({r[f"axis:{a}"] for r in ok if r.get(f"axis:{a}") is not None})
+    width = 0.8 / max(len(groups), 1)
+    for gi, g in enumerate(groups):
+        c = COLORS[gi % len(COLORS)]
+        for ni, name in enumerate(names):
+            y = _values([r for r in ok if r["group"] == g and r.get(f"axis:{a}") == name],
+                        f"metric:{m.name}")
+            y = y[np.isfinite(y)]
+            if not y.size:
+                continue
+            x = ni + (gi - (len(groups) - 1) / 2) * width
+            q = np.quantile(y, [0.1, 0.5, 0.9])
+            ax.plot(np.full(y.size, x), y, ".", color=c, ms=2, alpha=0.25)
+            ax.errorbar([x], [q[1]], yerr=[[q[1] - q[0]], [q[2] - q[1]]], fmt="o", color=c,
+                        ms=4, capsize=3, label=g if (ni == 0 and len(groups) > 1) else None)
+    ax.set_xticks(range(len(names)), names, rotation=20, fontsize=7)
+    ax.set_xlabel(a, fontsize=8)
+
+
+def spread(rows, metrics, axes: List[str], groups: List[str], bins: int, out: Path,
+           named: List[str] = (), log: frozenset = frozenset()) -> List[str]:
+    """Random sweeps: per metric, one panel per named axis (median and range per name) and per
+    numeric axis (dots, binned median, band)."""
     files = []
     ok = [r for r in rows if r["status"] == "ok"]
-    axes = axes[:MAX_PANELS]
-    if not (ok and axes):
+    panels = [(a, True) for a in named] + [(a, False) for a in axes]
+    panels = panels[:MAX_PANELS + len(named)]
+    if not (ok and panels):
         return files
     for mi, m in enumerate(metrics):
-        cols = min(len(axes), 4)
-        nrow = (len(axes) + cols - 1) // cols
+        cols = min(len(panels), 4)
+        nrow = (len(panels) + cols - 1) // cols
         fig, axs = subplots(nrow, cols, figsize=(3.4 * cols, 2.8 * nrow), squeeze=False)
-        for i, a in enumerate(axes):
+        for i, (a, is_named) in enumerate(panels):
             ax = axs[i // cols][i % cols]
+            if i % cols == 0:
+                ax.set_ylabel(_metric_label(m), fontsize=8)
+            if is_named:
+                _categories(ax, ok, a, m, groups)
+                if len(groups) > 1 and i == 0:
+                    ax.legend()
+                continue
             for gi, g in enumerate(groups):
                 sub = [r for r in ok if r["group"] == g]
                 x, y = _values(sub, f"axis:{a}"), _values(sub, f"metric:{m.name}")
@@ -143,17 +187,17 @@ def spread(rows, metrics, axes: List[str], groups: List[str], bins: int, out: Pa
                     continue
                 c = COLORS[gi % len(COLORS)]
                 ax.plot(x, y, ".", color=c, ms=2, alpha=0.35)
-                b = _binned(x, y, _edges(x, bins))
+                b = _binned(x, y, _edges(x, bins, a in log))
                 if b.size:
                     ax.plot(b[:, 0], b[:, 1], "-", color=c, lw=1.5,
                             label=g if len(groups) > 1 else None)
                     ax.fill_between(b[:, 0], b[:, 2], b[:, 3], color=c, alpha=0.2, lw=0)
             ax.set_xlabel(a, fontsize=8)
-            if i % cols == 0:
-                ax.set_ylabel(_metric_label(m), fontsize=8)
+            if a in log:
+                ax.set_xscale("log")
             if len(groups) > 1 and i == 0:
                 ax.legend()
-        for j in range(len(axes), axs.size):
+        for j in range(len(panels), axs.size):
             axs[j // cols][j % cols].set_visible(False)
         fig.suptitle(f"{m.name}: the runs, the median and the 10-90 % band in {bins} bins",
                      fontsize=9)
@@ -170,6 +214,9 @@ def success_map(rows, axes2: List[str], groups: List[str], bins: int, out: Path)
     for gi, g in enumerate(groups):
         ax = axs[0][gi]
         sub = [r for r in rows if r["group"] == g]
+        if not sub:
+            ax.set_visible(False)
+            continue
         x, y = _values(sub, f"axis:{a}"), _values(sub, f"axis:{b}")
         s = np.array([bool(r["success"]) for r in sub])
         if not np.any(np.isfinite(x) & np.isfinite(y)):
@@ -196,11 +243,11 @@ def success_map(rows, axes2: List[str], groups: List[str], bins: int, out: Path)
                             fontsize=6)
         bad = np.array([r["status"] != "ok" for r in sub])
         if np.any(bad):
-            ax.plot(x[bad], y[bad], "x", color="tab:red", ms=4, label="did not end")
-            ax.legend(loc="upper right")
+            ax.plot(x[bad], y[bad], "x", color="tab:red", ms=5, mew=1.5)
         ax.set_xlabel(a, fontsize=8)
         ax.set_ylabel(b, fontsize=8)
-        ax.set_title(f"{g}: {np.mean(s) * 100:.1f} % of {len(sub)} runs succeed", fontsize=8)
+        ax.set_title(f"{g}: {np.mean(s) * 100:.1f} % of {len(sub)} runs succeed"
+                     + (f"; x: {int(np.sum(bad))} did not end" if np.any(bad) else ""), fontsize=8)
         ax.grid(False)
         fig.colorbar(im, ax=ax, label="success rate")
         drawn = True
@@ -229,7 +276,10 @@ def write_figures(sweep, rows: List[dict], out: Path) -> Dict[str, object]:
         f = heat_maps(rows, metrics, num_axes, out)
         files["metrics"] = [f] if f else []
     else:
-        files["metrics"] = spread(rows, metrics, num_axes, groups, sweep.spec.report.bins, out)
+        log = frozenset(a.label for g in sweep.groups for a in g.axes
+                        if a.kind in ("loguniform", "logrange"))
+        files["metrics"] = spread(rows, metrics, num_axes, groups, sweep.spec.report.bins, out,
+                                  categorical_axes(rows, labels), log)
     if sweep.spec.success and len(pair) == 2 and all(p in num_axes for p in pair):
         files["success_map"] = success_map(rows, pair, groups, sweep.spec.report.bins, out)
     return files

@@ -111,7 +111,7 @@ def _cell(v) -> str:
         return "–"
     if isinstance(v, float):
         return num(v, 4)
-    return str(v)
+    return str(v).replace("|", "\\|")  # a markdown table's cell
 
 
 def markdown(summary: dict, figures: dict, sweep) -> str:
@@ -148,7 +148,7 @@ def markdown(summary: dict, figures: dict, sweep) -> str:
             lines += [f"![success map]({figures['success_map']})", ""]
     lines += ["## Metrics", "", "Over the runs that ended:", ""]
     lines += table(["metric", "key", "n", "min", "p10", "median", "p90", "max"],
-                   [[f"{name} [{m['unit']}]" if m["unit"] else name, f"`{m['key']}`", m["n"],
+                   [[_cell(f"{name} [{m['unit']}]" if m["unit"] else name), f"`{m['key']}`", m["n"],
                      *[_cell(m.get(q)) for q in ("min", "p10", "median", "p90", "max")]]
                     for name, m in s["metrics"].items()]) + [""]
     if "grid" in s:
