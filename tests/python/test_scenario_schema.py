@@ -479,6 +479,12 @@ def test_build_of_a_urdf_robot():
     shifted = build(load_scenario(BAXTER, ["object.com_offset=[0.0, 0.0, 0.02]"]))
     assert np.allclose(shifted.T_o0[:3, 3] - setup.T_o0[:3, 3], [0.0, 0.0, 0.02])
     assert build(load_scenario(BAXTER, ["robot.q_locked.head_pan=0.3"])).q_locked["head_pan"] == 0.3
+    scaled = build(load_scenario(BAXTER, ["object.inertia_scale=2.5"]))
+    assert np.allclose(scaled.system.object.inertia, 2.5 * np.asarray(setup.system.object.inertia),
+                       rtol=1e-14, atol=0)
+    assert scaled.system.object.mass == setup.system.object.mass
+    with pytest.raises(ScenarioError, match="inertia_scale"):
+        load_scenario(BAXTER, ["object.inertia_scale=0"])
 
 
 def test_build_of_the_builtin_planar_system():

@@ -322,7 +322,7 @@ def build(s: Scenario, short: bool = False, check_reach: bool = True):
                       f"apart); expected a two-handed grasp", table=True)
     T_o0 = pose(np.eye(3), 0.5 * (T_a[:3, 3] + T_b[:3, 3]) + np.array(o.com_offset))  # grasp midway
     inertia = box_inertia(o.mass, o.size) if o.size is not None else np.array(o.inertia)
-    system.object = ObjectModel.from_poses(o.mass, inertia, T_o0, T_a, T_b)
+    system.object = ObjectModel.from_poses(o.mass, o.inertia_scale * inertia, T_o0, T_a, T_b)
     check_against_system(s, system)
     system.reference_configuration = q0
     poses = [T_o0] + [pose(pin.exp3(np.radians(w.rotvec_deg)) @ T_o0[:3, :3],

@@ -169,6 +169,9 @@ class ObjectSettings:
     grasp: str = key("midway", "", "the CoM midway between the hands at the initial configuration, "
                                    "axes of the world", GRASPS)
     com_offset: Vector3 = key((0.0, 0.0, 0.0), "m", "the CoM's offset from there, world axes")
+    inertia_scale: float = key(1.0, "", "multiplies the inertia (of the box or the given one), "
+                                        "model and plant: < 1 a hollow box, > 1 mass far from "
+                                        "the CoM", domain=between(1e-3, 1e3))
 
 
 @dataclass(frozen=True)
