@@ -228,6 +228,10 @@ def _sweep(args: argparse.Namespace) -> int:
     from bimanual.study import sweep_file, sweep_plan, sweep_run
 
     wall0 = time.perf_counter()
+    if args.scheduler is not None and args.workers is not None:
+        raise InvalidArgumentError(f"--workers: sets the LocalCluster's workers, not those of "
+                                   f"--scheduler {args.scheduler} (start them with `dask worker`); "
+                                   f"got --workers {args.workers}")
     sweep = sweep_file.read_sweep(args.sweep, short=args.short)
     tasks = sweep_plan.plan(sweep, short=args.short)
     if args.limit:
