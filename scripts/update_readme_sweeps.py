@@ -26,6 +26,7 @@ from readme_section import replace_section
 ROOT = Path(__file__).resolve().parents[1]
 BEGIN, END = "<!-- sweeps:begin -->", "<!-- sweeps:end -->"
 FIGURE = ROOT / "docs" / "figures" / "robustness_success_map.png"
+MASS_ERROR = "model's mass error"  # the campaign's axis labels (sweeps/robustness.toml)
 
 
 def run(cmd) -> None:
@@ -58,9 +59,10 @@ def section(reproduce: dict, rate: dict, rob: dict) -> str:
     lines += ["", f"`bimanual sweep sweeps/robustness.toml`: {rob['recorded']} random scenarios "
               f"on the MuJoCo plant ({', '.join(f'{k} {v}' for k, v in st.items() if v)}; "
               f"{rob['ended_abnormally']} crashed, timed out or returned NaN) in "
-              f"{minutes(ex['busy_wall_time_s'])} of wall time on {ex['workers']} local workers "
-              f"(the time runs were going, over every invocation of an interrupted and resumed "
-              f"sweep). A run succeeds when it ends and "
+              f"{minutes(ex['busy_wall_time_s'])} of wall time (the time runs were going, over "
+              f"every invocation of an interrupted and resumed sweep"
+              + "".join(f"; {n} runs on {c}" for c, n in ex.get("clusters", {}).items())
+              + "). A run succeeds when it ends and "
               + ", ".join(f"{c['metric']} ≤ {g(c['max'])}" for c in rob["success"]["criteria"])
               + ":", "",
               "| robot | runs | succeeded | rate |", "| --- | ---: | ---: | ---: |"]
@@ -69,16 +71,29 @@ def section(reproduce: dict, rate: dict, rob: dict) -> str:
     s = rob["success"]
     lines.append(f"| **all** | {s['runs']} | {s['succeeded']} | {100 * s['rate']:.1f} % |")
     lines += ["", "![success rate over object mass and control rate](docs/figures/"
-              f"{FIGURE.name})", "", "The worst runs by position error (each written as a scenario "
+              f"{FIGURE.name})", ""]
+    bad = rob["recorded"] - st["ok"]
+    if bad:
+        kinds: dict = {}
+        for f in rob["failures"]:
+            key = (f["group"], f["status"], f["axes"].get("controller", "–"))
+            kinds.setdefault(key, []).append(f["axes"].get("object mass [kg]"))
+        listed = len(rob["failures"])
+        lines += [f"The {bad} runs that did not end" + (f" (the first {listed} listed)"
+                                                       if listed < bad else "") + ": " + "; ".join(
+            f"{len(m)} {status} on {group} with the {ctrl} controller, object mass "
+            f"{g(min(x for x in m if x is not None))}–{g(max(x for x in m if x is not None))} kg"
+            for (group, status, ctrl), m in sorted(kinds.items())) + ".", ""]
+    lines += [f"The runs that ended with the largest {rob['worst_by']} (each written as a scenario "
               "file that `bimanual simulate` runs as the sweep did, in the output's `worst/`):", "",
-              "| run | status | controller | mass | rate | position error max | error |",
-              "| --- | --- | --- | ---: | ---: | ---: | --- |"]
+              "| run | controller | mass | rate | model's mass error | position error max | "
+              "orientation error max |", "| --- | --- | ---: | ---: | ---: | ---: | ---: |"]
     for w in rob["worst"][:8]:
         a, m = w["axes"], w["metrics"]
-        lines.append(f"| {w['run_id']} | {w['status']} | {a.get('controller', '–')} | "
+        lines.append(f"| {w['run_id']} | {a.get('controller', '–')} | "
                      f"{g(a.get('object mass [kg]'))} kg | {g(a.get('control rate [Hz]'), 4)} Hz | "
-                     f"{g(m.get('position error max'))} mm | "
-                     f"{(w['error'] or '').split(';')[0][:90].replace('|', '/')} |")
+                     f"{g(100 * a[MASS_ERROR]) if a.get(MASS_ERROR) is not None else '–'} % | "
+                     f"{g(m.get('position error max'))} mm | {g(m.get('orientation error max'))} deg |")
     met = rob["metrics"]
     lines += ["", "Over the runs that ended (median, 90th percentile, max): " + "; ".join(
         f"{name} {g(v.get('median'))}, {g(v.get('p90'))}, {g(v.get('max'))}"

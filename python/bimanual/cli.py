@@ -288,7 +288,7 @@ def _sweep(args: argparse.Namespace) -> int:
     rows = sweep_run.gather(sweep, tasks, out)
     by_id = {t.run_id: t for t in tasks}
     worst_files = {}
-    for r in sweep_report.worst_rows(sweep, rows):
+    for r in sweep_report.worst_rows(sweep, rows) + sweep_report.failed_rows(rows):
         path = out / "worst" / f"{r['run_id']}.toml"
         sweep_run.write_scenario(by_id[r["run_id"]], path, f"{sweep.name}_{r['run_id']}",
                                  note=f"run {r['run_id']} of the sweep {sweep.name} "
@@ -298,6 +298,8 @@ def _sweep(args: argparse.Namespace) -> int:
     figures = sweep_figures.write_figures(sweep, rows, out)
     execution = {**stats, "run_time_s_total": float(sum(r["wall_time_s"] or 0 for r in rows)),
                  "busy_wall_time_s": sweep_run.busy_time(rows),
+                 "clusters": {c: sum(1 for r in rows if r.get("cluster") == c)
+                              for c in sorted({r.get("cluster") or "" for r in rows}) if c},
                  "invocation_wall_time_s": time.perf_counter() - wall0, "short": bool(args.short)}
     summary = sweep_report.write_all(sweep, rows, len(tasks), execution, out, worst_files,
                                      figures, scaling)

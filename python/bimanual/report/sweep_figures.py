@@ -205,6 +205,18 @@ def spread(rows, metrics, axes: List[str], groups: List[str], bins: int, out: Pa
     return files
 
 
+def _map_cells(x, bins: int):
+    """A map's cells along one axis: (each run's coordinate, cell edges, ticks or None). An axis
+    that takes few values (a rate on whole plant steps) gets a cell per value, drawn evenly with
+    the values as ticks; another, ``bins`` even bins of its values."""
+    v = np.unique(x[np.isfinite(x)])
+    if 1 < v.size <= 2 * bins:
+        where = np.searchsorted(v, x).astype(float)
+        where[~np.isfinite(x)] = np.nan
+        return where, np.arange(v.size + 1) - 0.5, (np.arange(v.size), [f"{u:.4g}" for u in v])
+    return x, _edges(x, bins), None
+
+
 def success_map(rows, axes2: List[str], groups: List[str], bins: int, out: Path) -> Optional[str]:
     """The fraction of runs that succeed in bins of two axes (one panel per group); the runs that
     did not end normally as red crosses."""
@@ -222,28 +234,35 @@ def success_map(rows, axes2: List[str], groups: List[str], bins: int, out: Path)
         if not np.any(np.isfinite(x) & np.isfinite(y)):
             ax.set_visible(False)
             continue
-        ex, ey = _edges(x, bins), _edges(y, bins)
-        rate = np.full((bins, bins), np.nan)
-        count = np.zeros((bins, bins), dtype=int)
-        ix = np.clip(np.searchsorted(ex, x, side="right") - 1, 0, bins - 1)
-        iy = np.clip(np.searchsorted(ey, y, side="right") - 1, 0, bins - 1)
-        for i in range(bins):
-            for j in range(bins):
+        x, ex, tx = _map_cells(x, bins)
+        y, ey, ty = _map_cells(y, bins)
+        nx, ny = len(ex) - 1, len(ey) - 1
+        rate = np.full((ny, nx), np.nan)
+        count = np.zeros((ny, nx), dtype=int)
+        ix = np.clip(np.searchsorted(ex, x, side="right") - 1, 0, nx - 1)
+        iy = np.clip(np.searchsorted(ey, y, side="right") - 1, 0, ny - 1)
+        for i in range(nx):
+            for j in range(ny):
                 sel = (ix == i) & (iy == j) & np.isfinite(x) & np.isfinite(y)
                 count[j, i] = np.count_nonzero(sel)
                 if count[j, i]:
                     rate[j, i] = np.mean(s[sel])
-        im = ax.imshow(rate, origin="lower", aspect="auto", cmap="RdYlGn", vmin=0, vmax=1,
-                       extent=(ex[0], ex[-1], ey[0], ey[-1]))
-        for i in range(bins):
-            for j in range(bins):
+        im = ax.pcolormesh(ex, ey, np.ma.masked_invalid(rate), cmap="RdYlGn", vmin=0, vmax=1)
+        for i in range(nx):
+            for j in range(ny):
                 if count[j, i]:
                     ax.text(0.5 * (ex[i] + ex[i + 1]), 0.5 * (ey[j] + ey[j + 1]),
                             f"{100 * rate[j, i]:.0f}%\n{count[j, i]}", ha="center", va="center",
                             fontsize=6)
+        if tx:
+            ax.set_xticks(*tx, fontsize=7)
+        if ty:
+            ax.set_yticks(*ty, fontsize=7)
         bad = np.array([r["status"] != "ok" for r in sub])
-        if np.any(bad):
-            ax.plot(x[bad], y[bad], "x", color="tab:red", ms=5, mew=1.5)
+        if np.any(bad):  # spread within their cell so that each can be seen
+            jitter = np.random.default_rng(0).uniform(-0.3, 0.3, size=(2, int(np.sum(bad))))
+            ax.plot(x[bad] + (jitter[0] if tx else 0), y[bad] + (jitter[1] if ty else 0), "x",
+                    color="tab:red", ms=5, mew=1.5)
         ax.set_xlabel(a, fontsize=8)
         ax.set_ylabel(b, fontsize=8)
         ax.set_title(f"{g}: {np.mean(s) * 100:.1f} % of {len(sub)} runs succeed"

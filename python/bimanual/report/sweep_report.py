@@ -37,20 +37,28 @@ def _stats(values: List[float]) -> dict:
 
 
 def worst_rows(sweep, rows: List[dict]) -> List[dict]:
-    """The runs with the largest ranking metric (the runs that did not end come first)."""
+    """The runs that ended with the largest ranking metric."""
     spec = sweep.spec
     if not spec.metrics or spec.report.worst == 0:
         return []
-    by = spec.report.worst_by or spec.metrics[0].name
-    col = f"metric:{by}"
+    col = f"metric:{spec.report.worst_by or spec.metrics[0].name}"
+    ended = [r for r in rows if r["status"] == "ok" and r.get(col) is not None
+             and math.isfinite(r[col])]
+    return sorted(ended, key=lambda r: -r[col])[:spec.report.worst]
 
-    def rank(r):
-        if r["status"] != "ok":
-            return (0, 0.0)
-        v = r.get(col)
-        return (1, -v) if v is not None and math.isfinite(v) else (2, 0.0)
 
-    return sorted(rows, key=rank)[:spec.report.worst]
+def failed_rows(rows: List[dict]) -> List[dict]:
+    """The runs that did not end (listed, each with its scenario file), at most FAILURES_LISTED."""
+    return [r for r in rows if r["status"] != "ok"][:FAILURES_LISTED]
+
+
+def _axes_of(r: dict) -> dict:
+    return {k[5:]: v for k, v in r.items() if k.startswith("axis:")}
+
+
+def _reproduce(r: dict, files: Dict[str, tuple]) -> dict:
+    f = files.get(r["run_id"])
+    return {"scenario_file": f[0] if f else None, "command": f[1] if f else None}
 
 
 def summarize(sweep, rows: List[dict], planned: int, execution: dict,
@@ -84,16 +92,14 @@ def summarize(sweep, rows: List[dict], planned: int, execution: dict,
         "statuses": statuses,
         "ended_abnormally": sum(statuses.get(s, 0) for s in ABNORMAL),
         "axes": axes, "metrics": metrics, "success": success,
+        "worst_by": spec.report.worst_by or (spec.metrics[0].name if spec.metrics else None),
         "worst": [{"run_id": r["run_id"], "group": r["group"], "status": r["status"],
-                   "error": r["error"], "seed": r["seed"],
-                   "axes": {k[5:]: v for k, v in r.items() if k.startswith("axis:")},
+                   "seed": r["seed"], "axes": _axes_of(r),
                    "metrics": {k[7:]: v for k, v in r.items() if k.startswith("metric:")},
-                   "scenario_file": worst_files[r["run_id"]][0] if r["run_id"] in worst_files
-                   else None,
-                   "command": worst_files[r["run_id"]][1] if r["run_id"] in worst_files else None}
-                  for r in worst_rows(sweep, rows)],
-        "failures": [{"run_id": r["run_id"], "status": r["status"], "error": r["error"]}
-                     for r in rows if r["status"] != "ok"][:FAILURES_LISTED],
+                   **_reproduce(r, worst_files)} for r in worst_rows(sweep, rows)],
+        "failures": [{"run_id": r["run_id"], "group": r["group"], "status": r["status"],
+                      "error": r["error"], "seed": r["seed"], "axes": _axes_of(r),
+                      **_reproduce(r, worst_files)} for r in failed_rows(rows)],
         "execution": execution,
     }
     if all_grid:
@@ -121,10 +127,11 @@ def markdown(summary: dict, figures: dict, sweep) -> str:
     if s["description"]:
         lines += [s["description"], ""]
     ex = s["execution"]
+    now = (f"this invocation ran {ex.get('ran', 0)} runs on {ex.get('where')} in "
+           f"{num(ex.get('wall_time_s', 0.0), 3)} s ({ex.get('done_before', 0)} were done before it)"
+           if ex.get("ran") else "this invocation had nothing left to run")
     lines += [f"Sweep file `{s['sweep_file']}`: {s['planned']} runs planned, {s['recorded']} "
-              f"recorded. Ran on {ex.get('where') or '—'}; this invocation ran {ex.get('ran', 0)} "
-              f"runs in {num(ex.get('wall_time_s', 0.0), 3)} s ({ex.get('done_before', 0)} were done "
-              f"before it). Over all invocations, runs were going for "
+              f"recorded; {now}. Over all invocations, runs were going for "
               f"{num(ex.get('busy_wall_time_s', 0.0), 3)} s of wall time (the union of the runs' "
               f"intervals: an interrupted sweep's pause is not counted); the runs' own times add "
               f"up to {num(ex.get('run_time_s_total', 0.0), 3)} s.", ""]
@@ -161,21 +168,27 @@ def markdown(summary: dict, figures: dict, sweep) -> str:
                          *[_cell(r.get(n)) for n in names]] for r in s["grid"]]) + [""]
     for f in figures.get("metrics", []):
         lines += [f"![metrics]({f})", ""]
+    def axes_text(a: dict) -> str:
+        return "; ".join(f"{k} = {_cell(v)}" for k, v in a.items() if not _COMPONENT.search(k))
+
+    def command(w: dict) -> str:
+        return f"`{w['command']}`" if w["command"] else "–"
+
     if s["worst"]:
-        by = spec.report.worst_by or spec.metrics[0].name
-        lines += ["## Worst cases", "", f"By {by} (runs that did not end first). Each is a "
+        by = s["worst_by"]
+        lines += ["## Worst cases", "", f"The runs that ended with the largest {by}. Each is a "
                   f"scenario file that `bimanual simulate` runs as the sweep did:", ""]
-        lines += table(["run", "status", by, "axes", "reproduce"],
-                       [[w["run_id"], w["status"], _cell(w["metrics"].get(by)),
-                         "; ".join(f"{k} = {_cell(v)}" for k, v in w["axes"].items()
-                                   if not _COMPONENT.search(k)),
-                         f"`{w['command']}`" if w["command"] else "–"] for w in s["worst"]])
-        lines += [""]
+        lines += table(["run", by, "axes", "reproduce"],
+                       [[w["run_id"], _cell(w["metrics"].get(by)), axes_text(w["axes"]),
+                         command(w)] for w in s["worst"]]) + [""]
     if s["failures"]:
-        lines += ["## Runs that did not end", ""]
-        lines += table(["run", "status", "error"],
-                       [[f["run_id"], f["status"], f["error"][:300].replace("|", "/")
-                         .replace("\n", " ")] for f in s["failures"]]) + [""]
+        n_bad = s["recorded"] - s["statuses"]["ok"]
+        lines += ["## Runs that did not end", "",
+                  (f"The first {len(s['failures'])} of {n_bad}, each" if n_bad > len(s["failures"])
+                   else "Each") + " with its scenario file:", ""]
+        lines += table(["run", "status", "error", "axes", "reproduce"],
+                       [[f["run_id"], f["status"], _cell(f["error"][:300].replace("\n", " ")),
+                         axes_text(f["axes"]), command(f)] for f in s["failures"]]) + [""]
     if s.get("scaling"):
         sc = s["scaling"]
         lines += ["## Scaling", "", f"The first {sc['runs']} runs of this sweep, run again on each "

@@ -44,7 +44,7 @@ def _pa():
 
 
 # --- fragments -------------------------------------------------------------------------------------
-def write_fragment(out: Path, task: Task, record: dict) -> Path:
+def write_fragment(out: Path, task: Task, record: dict, cluster: str = "") -> Path:
     pa, pq = _pa()
     folder = Path(out) / FRAGMENTS
     folder.mkdir(parents=True, exist_ok=True)
@@ -56,6 +56,7 @@ def write_fragment(out: Path, task: Task, record: dict) -> Path:
         "run_time_s": float(record.get("run_time_s") or 0.0),
         "host": str(record.get("host") or ""),
         "finished_at": time.time(),  # [s since the epoch] when the client recorded it
+        "cluster": cluster,  # where it ran (the invocation's cluster)
         "overrides": json.dumps(list(task.overrides)),
         "axes": json.dumps(task.axes, allow_nan=True),
         "summary": json.dumps(record.get("summary"), allow_nan=True),
@@ -206,7 +207,7 @@ def run_sweep(sweep: Sweep, tasks: List[Task], out: Path, scheduler: Optional[st
             except Exception as e:  # noqa: BLE001  the worker itself died (KilledWorker, ...)
                 record = {"status": "crashed", "error": f"the Dask task failed: "
                                                         f"{type(e).__name__}: {e}"}
-            write_fragment(out, t, record)
+            write_fragment(out, t, record, where)
             stats["ran"] += 1
             if progress:
                 progress(record)
@@ -306,7 +307,7 @@ def gather(sweep: Sweep, tasks: List[Task], out: Path) -> List[dict]:
                   for m in sweep.spec.metrics}
         flat = {k: row.get(k) for k in ("run_id", "group", "index", "seed", "status", "error",
                                         "wall_time_s", "run_time_s", "host", "finished_at",
-                                        "overrides")}
+                                        "cluster", "overrides")}
         flat.update(_axis_columns(json.loads(row["axes"])))
         flat.update({f"metric:{k}": v for k, v in values.items()})
         flat["success"] = succeeded(row["status"], values, sweep)
