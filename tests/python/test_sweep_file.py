@@ -308,3 +308,66 @@ def test_a_generated_sweep_file_is_read_or_refused_by_name(tmp_path_factory, tab
     tasks = sweep_plan.plan(s)
     assert 1 <= len(tasks) <= sweep_file.MAX_RUNS
     assert len({t.run_id for t in tasks}) == len(tasks)
+
+
+def _fake_rows(tasks, value):
+    """Rows as gather makes them, with a metric computed from the axes (no run)."""
+    rows = []
+    for t in tasks:
+        row = {"run_id": t.run_id, "group": t.group, "status": "ok", "error": "", "seed": t.seed}
+        row.update(sweep_run._axis_columns(t.axes))
+        row["metric:e"] = value(t.axes)
+        row["success"] = row["metric:e"] < 1.0
+        rows.append(row)
+    return rows
+
+
+def test_the_figures_of_a_grid_and_of_a_random_sweep(tmp_path):
+    from bimanual.report import sweep_figures, sweep_report
+
+    grid = sweep_file.read_sweep(write(tmp_path, sweep('''
+[[axes]]
+key = "controller.kp"
+values = [100.0, 200.0, 300.0]
+[[axes]]
+key = "controller.kd"
+values = [10.0, 20.0]
+'''), "grid.toml"))
+    tasks = sweep_plan.plan(grid)
+    rows = _fake_rows(tasks, lambda a: a["controller.kp"] / a["controller.kd"])
+    out = tmp_path / "grid"
+    out.mkdir()
+    figs = sweep_figures.write_figures(grid, rows, out)
+    assert figs["metrics"] == ["heat_maps.png"] and (out / "heat_maps.png").stat().st_size > 0
+    summary = sweep_report.write_all(grid, rows, len(tasks), {"ran": 6}, out, {}, figs)
+    assert [r["controller.kp"] for r in summary["grid"]] == [100.0, 100.0, 200.0, 200.0, 300.0, 300.0]
+    assert "heat_maps.png" in (out / "report.md").read_text()
+
+    rand = sweep_file.read_sweep(write(tmp_path, sweep('''
+runs = 60
+[[axes]]
+key = "controller.kp"
+uniform = [100.0, 300.0]
+[[axes]]
+key = "controller.model_free.mass"
+loguniform = [0.1, 10.0]
+[[axes]]
+label = "delay"
+choice = [{controller.model_free.delay_steps = 1}, {controller.model_free.delay_steps = 2}]
+[[success]]
+metric = "e"
+max = 1.0
+''') + '[report]\nmap = ["controller.kp", "controller.model_free.mass"]\n', "random.toml"))
+    tasks = sweep_plan.plan(rand)
+    rows = _fake_rows(tasks, lambda a: a["controller.model_free.mass"] / 5.0)
+    rows[0]["status"], rows[0]["metric:e"], rows[0]["success"] = "diverged", None, False
+    out = tmp_path / "random"
+    out.mkdir()
+    figs = sweep_figures.write_figures(rand, rows, out)
+    assert figs["metrics"] == ["metric_1.png"] and figs["success_map"] == "success_map.png"
+    summary = sweep_report.write_all(rand, rows, len(tasks), {"ran": 60}, out, {}, figs)
+    ok = [r for r in rows if r["status"] == "ok"]
+    assert summary["success"]["succeeded"] == sum(r["metric:e"] < 1.0 for r in ok)
+    assert summary["worst"][0]["metrics"]["e"] == max(r["metric:e"] for r in ok)
+    assert summary["failures"][0]["run_id"] == rows[0]["run_id"]
+    assert "grid" not in summary
