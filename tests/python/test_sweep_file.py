@@ -371,3 +371,20 @@ max = 1.0
     assert summary["worst"][0]["metrics"]["e"] == max(r["metric:e"] for r in ok)
     assert summary["failures"][0]["run_id"] == rows[0]["run_id"]
     assert "grid" not in summary
+
+
+def test_a_campaign_divergence_names_the_rough_mass_and_a_lighter_one_holds(tmp_path, capsys):
+    """Run baxter-00050 of sweeps/robustness.toml (model-free, a 0.22 kg box, the rough model's
+    1 kg): it diverges, and the hint names the rough mass; with 0.5 kg it holds."""
+    from bimanual import cli
+
+    s = sweep_file.read_sweep(REPO / "sweeps" / "robustness.toml")
+    task = next(t for t in sweep_plan.plan(s) if t.run_id == "baxter-00050")
+    assert task.axes["controller"] == "model-free" and task.axes["object mass [kg]"] < 0.25
+    path = sweep_run.write_scenario(task, tmp_path / "run.toml", "run")
+    argv = ["simulate", str(path), "--no-study", "--no-video", "--horizon", "0.3"]
+    assert cli.main(argv + ["--out", str(tmp_path / "a")]) == 1
+    err = capsys.readouterr().err
+    assert "diverged" in err and "rough object mass" in err and "mass = 1 kg" in err
+    assert cli.main(argv + ["--out", str(tmp_path / "b"), "--set",
+                            "controller.model_free.mass=0.5"]) == 0

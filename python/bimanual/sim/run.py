@@ -247,6 +247,15 @@ def divergence_hint(setup: Setup) -> str:
     if c.kp * T * T > 1.0 or c.kd * T > 2.0:
         return (f"likely the object PD gains are too high for the control rate (k_p T^2 = "
                 f"{c.kp * T * T:.3g}, k_d T = {c.kd * T:.3g} with T = {T:g} s; keep them below 1 and 2)")
+    if c.type == "model_free":
+        rough, true = c.model_free.mass, setup.system.object.mass
+        if rough > 2.0 * true:
+            # time-delay estimation is stable for a rough inertia below about twice the true one
+            # (in sweeps/robustness.toml a 0.22 kg box diverged with 1 kg, not with 0.7 kg)
+            return (f"likely the model-free controller's rough object mass ([controller.model_free]"
+                    f" mass = {rough:g} kg) is too far above the object's ({true:.3g} kg): "
+                    f"time-delay estimation with a rough inertia above about twice the true one "
+                    f"can diverge; give it a lighter one")
     h = setup.plant.step_s
     if setup.plant.type == "pinocchio":
         b = setup.plant.pinocchio
