@@ -26,10 +26,9 @@ the plant held tau_k:
 6. the decisions become events (``events``), and the reaction of ``[monitor] reaction`` is applied
    before the next step; the identified object reaches the controller once it has converged.
 
-The noise model of the tests is what the sensors' datasheet and the plant's stated imperfections
-say ([sensors], [plant]): sensor noise, the encoders' noise and resolution through the state
-estimator's stationary std, torque noise, what the friction compensation leaves as a bound, the
-sensors' latency. No number of a run enters a threshold (docs/sensing.md).
+The noise model of the tests (``bimanual.sim.monitor_noise``) is what the sensors' datasheet
+and the plant's stated imperfections say ([sensors], [plant]); no number of a run enters a
+threshold (docs/sensing.md).
 """
 
 from __future__ import annotations
@@ -43,7 +42,6 @@ from bimanual._core import (
     JointStateEstimator,
     MomentumObserver,
     ObjectMotion,
-    WrenchFusion,
     WrenchMonitor,
     object_regressor,
     parameters_from_object,
@@ -51,15 +49,9 @@ from bimanual._core import (
 )
 from bimanual.sim.events import Event, injected_events
 from bimanual.sim.identification import OnlineIdentification
+from bimanual.sim.monitor_noise import NoiseModel
 
 SENSOR_NAMES = ("a", "b")
-
-
-def _per_joint(value, nv: int) -> np.ndarray:
-    v = np.asarray(value, dtype=float).ravel()
-    if v.size == 0:
-        return np.zeros(nv)
-    return np.full(nv, float(v[0])) if v.size == 1 else v
 
 
 class Monitoring:
@@ -99,12 +91,7 @@ class Monitoring:
         self.observer = MomentumObserver(system, mon.observer_gain, self.period)
         self.filter = FirstOrderFilter(mon.observer_gain, self.period, 2 * k)
         self.filter_Y = FirstOrderFilter(mon.observer_gain, self.period, 60)
-        self.noise = np.tile(np.r_[np.full(3, sens.noise_force), np.full(3, sens.noise_moment)], 2)
-        # a noiseless (or absent) sensor still gets a positive variance, the rounding of the
-        # readings: 1e-5 N (N m), whose variance 1e-10 passes the core's positive-definite test
-        # (1e-6 gave 1e-12, which WrenchFusion.reset refuses: [monitor] without wrist sensors)
-        floor = 1e-5
-        self.noise = np.maximum(self.noise, floor)
+        self.noise = NoiseModel(setup, sens, self.encoders, self.period, k)
         self.fusion = None  # made at the first sample: its process noise needs (J^T)^+
         # the identification's and the tests' frame: the believed CoM frame at the start, fixed
         # on the object (rigidly attached to hand a); the tests start from the believed object
@@ -117,23 +104,13 @@ class Monitoring:
         self.gravity = np.asarray(system.gravity, dtype=float)
         self.identification = (OnlineIdentification(setup, believed_object, self.period)
                                if setup.identification.enabled else None)
-        # the joint side's error model: encoder noise through the estimator, torque noise,
-        # joint friction (a bound), the torque's change over the delay
-        c = float(MomentumObserver.stationary_variance(float(mon.observer_gain), self.period, 1.0))
-        self.c_filter = c  # variance of the filter's output for unit white input
-        self.sigma_v = float(np.asarray(self.encoders.stationary_std)[1, 0])
-        self.sigma_a = float(np.asarray(self.encoders.stationary_std)[2, 0])
-        self.v_eps = max(3.0 * self.sigma_v, 0.01)
-        self.coulomb = _per_joint(setup.plant.joint_friction_coulomb, self.nv)
-        self.viscous = _per_joint(setup.plant.joint_friction_viscous, self.nv)
-        self.latency_steps = int(round(sens.latency_s / self.period))
+        self.latency_steps = self.noise.latency_steps
         self.lambda_j_history = []
         self.lambda_hat_history = []
         self.excluded = np.zeros(2, dtype=bool)
         self.events: list[Event] = []
         self._seen_sensor = [False, False]
         self.state = None
-        self.tau_prev = None
         self._M, self._steps = None, 0
         self.started = False
         self.switch_to_model_free = False
@@ -182,7 +159,7 @@ class Monitoring:
         k = self.k
         self.encoders.update(q_measured)
         q, v, a = self.estimated_state()
-        self.observer.update(q, v, np.asarray(tau) - self._friction(v))
+        self.observer.update(q, v, np.asarray(tau) - self.noise.friction(v))
         lam_j = np.array(self.observer.lambda_estimate)  # (2k)
         self.lambda_j_history.append(lam_j)
         if len(self.lambda_j_history) > self.latency_steps + 1:
@@ -209,9 +186,9 @@ class Monitoring:
             self.lambda_hat_history.pop(0)
         y_fuse = y_in + (lh - self.lambda_hat_history[0])
         if self.fusion is None:
-            self.fusion = self._make_fusion()
+            self.fusion = self.noise.fusion(self.observer)
             x0 = np.where(np.repeat(trusted, k), y_fuse, lh)
-            self.fusion.reset(x0, np.diag(np.square(self.noise)))
+            self.fusion.reset(x0, np.diag(np.square(self.noise.sensor)))
         self.fusion.predict(lh)
         self.fusion.update(y_fuse, [bool(trusted[0]), bool(trusted[1])])
         fused = np.array(self.fusion.state)
@@ -227,10 +204,11 @@ class Monitoring:
         A = self._wrench_map(p_a, p_b, R, p_o)  # (6, 2k): lambda -> the hands' wrench on the object
         # The object residual uses the joint side alone, so that a sensor fault cannot look like
         # an object event; the sensors are tested against the same joint side.
-        Sigma_j, b_j = self._joint_covariance(q, v, tau)
+        Sigma_j, b_j = self.noise.joint_side(self.observer, self._M, v, tau)
         w_j = A @ lam_j
-        Sigma_w = A @ (Sigma_j + np.diag(np.square(b_j))) @ A.T + self._motion_covariance(R)
-        Sigma_y = np.diag(np.square(self.noise) * self.c_filter)
+        Sigma_w = (A @ (Sigma_j + np.diag(np.square(b_j))) @ A.T
+                   + self.noise.motion(self.prior, self._J_a, R))
+        Sigma_y = self.noise.sensors_filtered()
         # The tests start once the filters have forgotten their start (the observer's r and the
         # filtered readings both start at 0 and follow the same dynamics; ten time constants) and
         # every sensor has delivered a first sample (a sensor with latency has none at first).
@@ -302,83 +280,6 @@ class Monitoring:
     def monitor_faulty(self, i: int) -> bool:
         return bool(self.state["sensors"][i]["faulty"]) if self.state else False
 
-    # --- covariances -------------------------------------------------------------------------
-    def _joint_torque_covariance(self, v: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(Sigma (nv, nv) of the observer's residual noise, b (nv) the bound of its model error):
-        torque noise and encoder noise through the observer's filter; friction and the torque's
-        change over the delay as a bound."""
-        K = self.setup.monitor.observer_gain
-        sig_tau = self.plant_settings.torque_noise
-        var = np.full(self.nv, self.c_filter * sig_tau ** 2)
-        M = self._M
-        S_enc = (K * self.sigma_v) ** 2 * (M @ M.T)  # r = K (M v - ...): v's noise enters directly
-        # the stated friction is compensated (``_friction``); what remains: the Coulomb part
-        # where the joint is too slow for its sign to be known, 10 % of the rest, and the
-        # viscous part of the velocity's noise
-        slow = 1.0 - np.abs(np.tanh(v / self.v_eps))
-        bound = self.coulomb * (slow + 0.1) + self.viscous * 3 * self.sigma_v
-        if self.plant_settings.torque_delay_s > 0 and self.tau_prev is not None:
-            rate = np.abs(np.asarray(tau) - self.tau_prev) / self.period
-            bound = bound + rate * self.plant_settings.torque_delay_s
-        self.tau_prev = np.array(tau, dtype=float)
-        return np.diag(var) + S_enc, bound
-
-    def _joint_covariance(self, q, v, tau):
-        """(Sigma_j (2k, 2k), b_j (2k)) of lambda_j: its noise covariance and the bound of its
-        model error (friction, the torque's change over the delay) on each axis."""
-        S, bound = self._joint_torque_covariance(v, tau)
-        Sj = np.asarray(self.observer.lambda_covariance(S))
-        C = np.asarray(self.observer.lambda_map)  # (2k, nv) (J^T)^+
-        # the joints' bounds add up in the worst direction (friction flips at every joint at
-        # once when the motion reverses)
-        b = np.abs(C) @ bound
-        return Sj, b
-
-    def _friction(self, v: np.ndarray) -> np.ndarray:
-        """(nv) the plant's stated joint friction at the estimated velocity, Coulomb smoothed
-        over v_eps (three velocity std, at least 0.01 rad/s) plus viscous: what the observer
-        subtracts from the commanded torque."""
-        return self.coulomb * np.tanh(v / self.v_eps) + self.viscous * v
-
-    def _motion_covariance(self, R: np.ndarray) -> np.ndarray:
-        """(6, 6) what the estimated acceleration's noise does to F(Y) pi: the object's spatial
-        inertia (the believed object's mass and inertia, about its CoM) times hand a's
-        acceleration error J_a dqdd (the encoders' stationary qddot std, through the filter),
-        in the reference frame's axes."""
-        o = self.prior
-        M_o = np.zeros((6, 6))
-        M_o[:3, :3] = o.mass * np.eye(3)
-        M_o[3:, 3:] = np.asarray(o.inertia)
-        Rb = np.zeros((6, 6))
-        Rb[:3, :3] = Rb[3:, 3:] = R.T
-        G = M_o @ Rb @ self._J_a
-        return self.c_filter * self.sigma_a ** 2 * (G @ G.T)
-
-    def _make_fusion(self):
-        """The fusion's Kalman filter. Its process noise per period, for forces and moments: the
-        change of the grasp wrenches the model cannot predict, from the plant's stated torque
-        noise (white per period: the wrench it moves, (J^T)^+ delta tau, changes between two
-        periods with variance 2 (J^T)^+ Sigma_tau (J^T)^+T; the largest axis of each kind, at
-        the start; per axis), and at least ``[monitor] fusion_process_noise``. The sensors' noise:
-        their datasheet's, and the process noise of their latency."""
-        mon, k = self.setup.monitor, self.k
-        C = np.asarray(self.observer.lambda_map)  # (2k, nv)
-        per_axis = np.sqrt(2.0) * self.plant_settings.torque_noise * np.linalg.norm(C, axis=1)
-        force = np.r_[np.arange(3), k + np.arange(3)]
-        moment = np.r_[3 + np.arange(3), k + 3 + np.arange(3)]
-        floors = np.tile(np.r_[np.full(3, mon.fusion_process_noise[0]),
-                               np.full(3, mon.fusion_process_noise[1])], 2)
-        q_axis = np.maximum(per_axis, floors)
-        # A reading L periods late, moved on by the model's predicted change, still misses the
-        # unpredicted change of those L periods: its variance adds to the sensor's.
-        r_axis = np.hypot(self.noise, np.sqrt(self.latency_steps) * q_axis)
-        fusion = WrenchFusion(k, force_noise=float(r_axis[force].max()),
-                              moment_noise=float(r_axis[moment].max()),
-                              q_abs=(float(q_axis[force].max()), float(q_axis[moment].max())),
-                              q_rel=mon.fusion_relative_noise, period=self.period)
-        fusion.set_axis_noise(q_axis, r_axis)
-        return fusion
-
     def _wrench_map(self, p_a, p_b, R, p) -> np.ndarray:
         """(6, 2k) the linear map lambda -> w of ``object_wrench_on_object``, column by column."""
         k = self.k
@@ -439,7 +340,7 @@ class Monitoring:
         x[rows] = self.lambda_hat_history[-1][rows]
         P[rows, :] = 0.0
         P[:, rows] = 0.0
-        P[rows, rows] = np.diag(np.square(self.noise[rows]))
+        P[rows, rows] = np.diag(np.square(self.noise.sensor[rows]))
         self.fusion.reset(x, P)
 
     # --- identification ------------------------------------------------------------------------
