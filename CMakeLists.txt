@@ -60,6 +60,7 @@ set(BIMANUAL_SOURCES
   src/force_limits.cpp
   src/controller_limits.cpp
   src/controller.cpp
+  src/whole_body.cpp
   src/time_delay_estimation.cpp
   src/object_identification.cpp
   src/wrench_monitor.cpp
@@ -113,7 +114,8 @@ if(BIMANUAL_BUILD_PYTHON)
   nanobind_add_module(_core NB_STATIC NOMINSIZE python/src/core_bindings.cpp
                     python/src/identification_bindings.cpp
                     python/src/monitor_bindings.cpp
-                    python/src/joint_estimation_bindings.cpp)
+                    python/src/joint_estimation_bindings.cpp
+                    python/src/whole_body_bindings.cpp)
   target_link_libraries(_core PRIVATE bimanual)
   # Find libpinocchio*.so of the `pin` wheel next to us in site-packages, without LD_LIBRARY_PATH.
   set(_bimanual_rpath "$ORIGIN/../cmeel.prefix/lib")

@@ -30,6 +30,11 @@ Workspace::Workspace(const SystemModel& s)
 namespace {
 ControllerSettings completeSettings(const SystemModel& s, ControllerSettings c) {
   const int k = s.k(), nu = s.nu();
+  if (s.hasContactList())
+    throw InvalidArgument("system: the two-grasp Controller takes exactly the grasps frame_a, "
+                          "frame_b and no world contact; got " + std::to_string(s.graspCount()) +
+                          " grasps and " + std::to_string(s.worldContacts().size()) +
+                          " world contacts (use WholeBodyController)");
   if (c.W_tau.size() == 0) c.W_tau = Eigen::MatrixXd::Identity(nu, nu);
   if (c.b_tau.size() == 0) c.b_tau = Eigen::VectorXd::Zero(nu);
   if (c.W_lambda.size() == 0) c.W_lambda = Eigen::MatrixXd::Identity(2 * k, 2 * k);
@@ -52,9 +57,6 @@ ControllerSettings completeSettings(const SystemModel& s, ControllerSettings c) 
                             detail::fmt(kInputBound) +
                             " (larger values overflow the dynamics), got " + detail::fmt(gain));
   }
-  if (c.gains.posture_kp > 0 && s.nq() != s.nv())
-    throw InvalidArgument("posture_kp: the posture task needs nq == nv, got nq = " +
-                          std::to_string(s.nq()) + ", nv = " + std::to_string(s.nv()));
   if (!(std::isfinite(c.rank_tolerance) && c.rank_tolerance > 0 && c.rank_tolerance < 1))
     throw InvalidArgument("rank_tolerance: expected a number in (0, 1), got " +
                           detail::fmt(c.rank_tolerance));

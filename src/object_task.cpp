@@ -42,6 +42,7 @@ ObjectTask::ObjectTask(int nv, int k) : qr(nv, 2 * k) {
   y.setConstant(2 * k, nan);
   dv.setConstant(k, nan);
   a_posture.setZero(nv);
+  posture_error.setZero(nv);
   a_des.setConstant(nv, nan);
 }
 
@@ -100,7 +101,10 @@ bool tryComputeObjectTaskFactored(const SystemModel& system, const GraspJacobian
   const bool posture = gains.posture_kp != 0.0 || gains.posture_kd != 0.0;
   if (posture) {
     task.a_posture = -gains.posture_kd * v;
-    if (gains.posture_kp != 0.0) task.a_posture += gains.posture_kp * (gains.q_posture - q);
+    if (gains.posture_kp != 0.0) {
+      configurationDifference(system, q, gains.q_posture, task.posture_error);
+      task.a_posture += gains.posture_kp * task.posture_error;
+    }
     task.rhs.head(k).noalias() -= gj.J_g * task.a_posture;
     task.rhs.tail(k).noalias() -= gj.J_ob * task.a_posture;
   }
@@ -138,7 +142,10 @@ bool tryComputeObjectTask(const SystemModel& system, const GraspMap& g, const Gr
   const bool posture = gains.posture_kp != 0.0 || gains.posture_kd != 0.0;
   if (posture) {
     task.a_posture = -gains.posture_kd * v;
-    if (gains.posture_kp != 0.0) task.a_posture += gains.posture_kp * (gains.q_posture - q);
+    if (gains.posture_kp != 0.0) {
+      configurationDifference(system, q, gains.q_posture, task.posture_error);
+      task.a_posture += gains.posture_kp * task.posture_error;
+    }
     task.rhs.noalias() -= task.K * task.a_posture;
   }
 

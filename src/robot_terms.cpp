@@ -4,10 +4,12 @@
 // libpinocchio_default instead of instantiating the templates here.
 #include "bimanual/robot_terms.hpp"
 
+#include <pinocchio/algorithm/center-of-mass.hpp>
 #include <pinocchio/algorithm/compute-all-terms.hpp>
 #include <pinocchio/algorithm/crba.hpp>
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/jacobian.hpp>
+#include <pinocchio/algorithm/joint-configuration.hpp>
 #include <pinocchio/algorithm/kinematics.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
 #include <pinocchio/multibody.hpp>
@@ -103,7 +105,47 @@ void frameTerms(const SystemModel& system, RobotTerms& t, pinocchio::FrameIndex 
              vel);
 }
 
+/// The sources of the frame terms after `algorithm`'s passes.
+void sourcesOf(TermsAlgorithm algorithm, JacobianSource& jacobian, DriftSource& drift) {
+  jacobian = algorithm == TermsAlgorithm::FrameJacobians ? JacobianSource::ComputeFrameJacobian
+                                                         : JacobianSource::JointJacobians;
+  drift = (algorithm == TermsAlgorithm::JointJacobians || algorithm == TermsAlgorithm::AllTerms)
+              ? DriftSource::A
+              : DriftSource::AGravity;
+}
+
 }  // namespace
+
+void computeFrameTerms(const SystemModel& system, RobotTerms& t, pinocchio::FrameIndex fid,
+                       Eigen::Ref<Eigen::MatrixXd> J, Eigen::Ref<Eigen::VectorXd> Jdot_v,
+                       Eigen::Ref<Eigen::VectorXd> velocity, Eigen::Vector3d& position,
+                       Eigen::Matrix3d& rotation) {
+  JacobianSource jacobian;
+  DriftSource drift;
+  sourcesOf(t.algorithm, jacobian, drift);
+  frameTerms(system, t, fid, jacobian, drift, J, Jdot_v, velocity, position, rotation);
+}
+
+void computeCenterOfMassTerms(const SystemModel& system, RobotTerms& t, const ConstRef& q,
+                              const ConstRef& v, Eigen::Ref<Eigen::MatrixXd> J_com,
+                              Eigen::Vector3d& com, Eigen::Vector3d& com_velocity,
+                              Eigen::Vector3d& Jdot_com_v) {
+  const pinocchio::Model& model = system.robot();
+  pinocchio::Data& data = *t.data;
+  // Second-order kinematics at a = 0: data.acom[0] is Jdot_com v. It rewrites data.oMi, data.v
+  // and data.a with the values of this (q, v) (data.a_gf, which the frame terms read, stays).
+  pinocchio::centerOfMass(model, data, q, v, ConstRef(t.zero), false);
+  com = data.com[0];
+  com_velocity = data.vcom[0];
+  Jdot_com_v = data.acom[0];
+  pinocchio::jacobianCenterOfMass(model, data, false);  // from data.oMi
+  J_com = data.Jcom;
+}
+
+void configurationDifference(const SystemModel& system, const ConstRef& q0, const ConstRef& q1,
+                             Eigen::Ref<Eigen::VectorXd> out) {
+  pinocchio::difference(system.robot(), q0, q1, out);
+}
 
 void computeRobotTerms(const SystemModel& system, RobotTerms& t, const ConstRef& q,
                        const ConstRef& v, TermsAlgorithm algorithm) {
@@ -143,6 +185,7 @@ void computeRobotTerms(const SystemModel& system, RobotTerms& t, const ConstRef&
       jacobian = JacobianSource::ComputeFrameJacobian;
       break;
   }
+  t.algorithm = algorithm;
   t.M = data.M;
   t.M.triangularView<Eigen::StrictlyLower>() = t.M.transpose().triangularView<Eigen::StrictlyLower>();
   t.h = *h;

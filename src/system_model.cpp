@@ -62,7 +62,9 @@ SystemModel::SystemModel(const SystemModel& other)
       object_(other.object_),
       damping_(other.damping_),
       S_(other.S_),
-      q_reference_(other.q_reference_) {}
+      q_reference_(other.q_reference_),
+      grasps_(other.grasps_),
+      contacts_(other.contacts_) {}
 
 SystemModel& SystemModel::operator=(const SystemModel& other) {
   if (this != &other) *this = SystemModel(other);
@@ -121,6 +123,61 @@ Eigen::VectorXd SystemModel::neutralConfiguration() const { return pinocchio::ne
 void SystemModel::setReferenceConfiguration(const Eigen::VectorXd& q) {
   detail::checkVector(q, nq(), "reference_configuration", "model.nq");
   q_reference_ = q;
+}
+
+const char* toString(ContactType type) {
+  switch (type) {
+    case ContactType::Rigid: return "rigid";
+    case ContactType::Surface: return "surface";
+    case ContactType::Point: return "point";
+  }
+  return "unknown";
+}
+
+pinocchio::FrameIndex SystemModel::checkedContactFrame(const std::string& frame,
+                                                       const char* argument) const {
+  const pinocchio::FrameIndex fid = findFrame(*robot_, frame, argument);
+  std::vector<std::string> used{frame_a_, frame_b_};
+  for (const auto& g : grasps_) used.push_back(g.frame);
+  for (const auto& c : contacts_) used.push_back(c.frame);
+  for (const auto& name : used)
+    if (name == frame)
+      throw InvalidArgument(std::string(argument) + ": expected a frame not yet in contact, got '" +
+                            frame + "', which already is");
+  return fid;
+}
+
+void SystemModel::addGrasp(const std::string& frame, const Eigen::Matrix4d& placement_in_object,
+                           ContactType type) {
+  GraspSpec spec;
+  spec.frame_id = checkedContactFrame(frame, "grasp.frame");
+  detail::checkRigidTransform(placement_in_object, "grasp.placement");
+  spec.frame = frame;
+  spec.placement = placement_in_object;
+  spec.type = type;
+  grasps_.push_back(spec);
+}
+
+void SystemModel::addWorldContact(const WorldContactSpec& spec) {
+  WorldContactSpec c = spec;
+  c.frame_id = checkedContactFrame(spec.frame, "contact.frame");
+  if (c.type != ContactType::Rigid) detail::checkPositive(c.friction, "contact.friction");
+  if (c.type == ContactType::Surface) {
+    detail::checkPositive(c.half_length_x, "contact.half_length_x");
+    detail::checkPositive(c.half_length_y, "contact.half_length_y");
+  }
+  contacts_.push_back(c);
+}
+
+int SystemModel::constraintDimension() const {
+  int rows = k();
+  for (const auto& g : grasps_) rows += contactDimension(space_, g.type);
+  for (const auto& c : contacts_) rows += contactDimension(space_, c.type);
+  return rows;
+}
+
+bool SystemModel::hasFloatingBase() const {
+  return robot_->njoints > 1 && robot_->joints[1].shortname() == "JointModelFreeFlyer";
 }
 
 std::pair<Eigen::Matrix4d, Eigen::Matrix4d> SystemModel::handPoses(const Eigen::VectorXd& q) const {

@@ -1,6 +1,7 @@
 #pragma once
 /// Umbrella header of the bimanual library.
 #include "bimanual/combined_dynamics.hpp"
+#include "bimanual/contact_set.hpp"
 #include "bimanual/contact_limits.hpp"
 #include "bimanual/contact_force.hpp"
 #include "bimanual/controller.hpp"
@@ -25,4 +26,5 @@
 #include "bimanual/task_space.hpp"
 #include "bimanual/time_delay_estimation.hpp"
 #include "bimanual/weighted_inverse.hpp"
+#include "bimanual/whole_body.hpp"
 #include "bimanual/wrench_monitor.hpp"

@@ -62,6 +62,8 @@ struct ObjectTask {
   Eigen::VectorXd y;          ///< (2k) scratch: R^-T rhs
   Eigen::VectorXd dv;         ///< (k) scratch: velocity error
   Eigen::VectorXd a_posture;  ///< (nv) null-space posture acceleration
+  /// (nv) q_posture minus q on the configuration space (pinocchio::difference)
+  Eigen::VectorXd posture_error;
   Eigen::VectorXd a_des;      ///< (nv) the result of eq. (21)
 };
 

@@ -10,30 +10,6 @@
 
 namespace bimanual {
 
-struct RobotTerms {
-  explicit RobotTerms(const SystemModel& system);
-  RobotTerms(const RobotTerms&) = delete;
-  RobotTerms& operator=(const RobotTerms&) = delete;
-  ~RobotTerms();
-
-  Eigen::MatrixXd M;         ///< (nv, nv) joint-space inertia M(q), eq. (1)
-  Eigen::VectorXd h;         ///< (nv) h(q, v): Coriolis, centrifugal, gravity, plus diag(d) v
-  Eigen::MatrixXd J_a;       ///< (k, nv) Jacobian of grasp frame a, world-aligned at the frame
-  Eigen::MatrixXd J_b;       ///< (k, nv) Jacobian of grasp frame b
-  Eigen::MatrixXd J;         ///< (2k, nv) [J_a; J_b], eq. (1)
-  Eigen::VectorXd Jdot_a_v;  ///< (k) Jdot_a v: classical acceleration of frame a at a = 0
-  Eigen::VectorXd Jdot_b_v;  ///< (k) Jdot_b v
-  Eigen::VectorXd v_a;       ///< (k) J_a v, velocity of frame a
-  Eigen::VectorXd v_b;       ///< (k) J_b v
-  Eigen::Vector3d p_a, p_b;  ///< world positions of the grasp frames [m]
-  Eigen::Matrix3d R_a, R_b;  ///< world orientations of the grasp frames
-
-  std::unique_ptr<pinocchio::Data> data;  ///< Pinocchio's buffers for the robot
-  Eigen::Matrix<double, 6, Eigen::Dynamic> J6;  ///< (6, nv) scratch: the full frame Jacobian
-  Eigen::VectorXd zero;      ///< (nv) zeros: a = 0 for the drift accelerations
-  Eigen::VectorXd q_copy;    ///< (nq) scratch: q as the plain vector computeFrameJacobian takes
-};
-
 /// Sequences of Pinocchio algorithms that fill RobotTerms. All give the same terms up to rounding
 /// (tests/cpp/test_robot_terms.cpp compares them to 1e-13); they differ in what they compute
 /// twice or compute without use. bench/bimanual_terms_bench times them.
@@ -59,6 +35,32 @@ enum class TermsAlgorithm {
   FrameJacobians,
 };
 
+struct RobotTerms {
+  explicit RobotTerms(const SystemModel& system);
+  RobotTerms(const RobotTerms&) = delete;
+  RobotTerms& operator=(const RobotTerms&) = delete;
+  ~RobotTerms();
+
+  Eigen::MatrixXd M;         ///< (nv, nv) joint-space inertia M(q), eq. (1)
+  Eigen::VectorXd h;         ///< (nv) h(q, v): Coriolis, centrifugal, gravity, plus diag(d) v
+  Eigen::MatrixXd J_a;       ///< (k, nv) Jacobian of grasp frame a, world-aligned at the frame
+  Eigen::MatrixXd J_b;       ///< (k, nv) Jacobian of grasp frame b
+  Eigen::MatrixXd J;         ///< (2k, nv) [J_a; J_b], eq. (1)
+  Eigen::VectorXd Jdot_a_v;  ///< (k) Jdot_a v: classical acceleration of frame a at a = 0
+  Eigen::VectorXd Jdot_b_v;  ///< (k) Jdot_b v
+  Eigen::VectorXd v_a;       ///< (k) J_a v, velocity of frame a
+  Eigen::VectorXd v_b;       ///< (k) J_b v
+  Eigen::Vector3d p_a, p_b;  ///< world positions of the grasp frames [m]
+  Eigen::Matrix3d R_a, R_b;  ///< world orientations of the grasp frames
+
+  std::unique_ptr<pinocchio::Data> data;  ///< Pinocchio's buffers for the robot
+  Eigen::Matrix<double, 6, Eigen::Dynamic> J6;  ///< (6, nv) scratch: the full frame Jacobian
+  Eigen::VectorXd zero;      ///< (nv) zeros: a = 0 for the drift accelerations
+  Eigen::VectorXd q_copy;    ///< (nq) scratch: q as the plain vector computeFrameJacobian takes
+  /// The algorithm of the last computeRobotTerms (computeFrameTerms reads the same passes).
+  TermsAlgorithm algorithm = TermsAlgorithm::CrbaWorldRnea;
+};
+
 /// Every TermsAlgorithm, in declaration order.
 inline constexpr std::array<TermsAlgorithm, 5> kTermsAlgorithms{
     TermsAlgorithm::JointJacobians, TermsAlgorithm::AllTerms, TermsAlgorithm::CrbaWorldNle,
@@ -77,5 +79,30 @@ void computeRobotTerms(const SystemModel& system, RobotTerms& t,
                        const Eigen::Ref<const Eigen::VectorXd>& q,
                        const Eigen::Ref<const Eigen::VectorXd>& v,
                        TermsAlgorithm algorithm = kDefaultTermsAlgorithm);
+
+/// The terms of one more frame `fid` after computeRobotTerms at the same (q, v): its k-row
+/// Jacobian (world-aligned at the frame), Jdot v, velocity, position and orientation, from the
+/// passes that computeRobotTerms ran. Allocates nothing.
+void computeFrameTerms(const SystemModel& system, RobotTerms& t, pinocchio::FrameIndex fid,
+                       Eigen::Ref<Eigen::MatrixXd> J, Eigen::Ref<Eigen::VectorXd> Jdot_v,
+                       Eigen::Ref<Eigen::VectorXd> velocity, Eigen::Vector3d& position,
+                       Eigen::Matrix3d& rotation);
+
+/// The robot's centre of mass after computeRobotTerms at the same (q, v): position, velocity,
+/// the (3, nv) Jacobian J_com and Jdot_com v (its acceleration at a = 0). One more
+/// forward-kinematics pass. Allocates nothing.
+void computeCenterOfMassTerms(const SystemModel& system, RobotTerms& t,
+                              const Eigen::Ref<const Eigen::VectorXd>& q,
+                              const Eigen::Ref<const Eigen::VectorXd>& v,
+                              Eigen::Ref<Eigen::MatrixXd> J_com, Eigen::Vector3d& com,
+                              Eigen::Vector3d& com_velocity, Eigen::Vector3d& Jdot_com_v);
+
+/// Pinocchio's configuration difference: out (nv) = q1 minus q0 on the model's configuration
+/// space (the velocity that moves q0 to q1 in unit time). Equal to q1 - q0 for revolute and
+/// prismatic joints; a free flyer's base error is the SE(3) log in its local frame, a quaternion
+/// is never subtracted. Inputs are not checked here. Allocates nothing.
+void configurationDifference(const SystemModel& system, const Eigen::Ref<const Eigen::VectorXd>& q0,
+                             const Eigen::Ref<const Eigen::VectorXd>& q1,
+                             Eigen::Ref<Eigen::VectorXd> out);
 
 }  // namespace bimanual

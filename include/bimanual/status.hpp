@@ -66,6 +66,10 @@ enum class Check {
   /// Status Infeasible: limit `what` (row `index`) cannot be met; `value` = the smallest
   /// violation the solver reached, `bound` its tolerance.
   Limits,
+  /// The stacked contact constraints J_c (n_c x nv) of a whole-body step have rank `received` <
+  /// `expected` = n_c: grasps and world contacts constrain dependent directions, or an arm or a
+  /// leg is singular.
+  ConstraintRank,
 };
 
 /// Detail of the last step's failure (all fields valid until the next step). Fixed size, no heap:

@@ -3,6 +3,7 @@
 /// frames, the object, the task space, joint damping and the actuation matrix S.
 /// It plays the role of pinocchio::Model; the per-step buffers live in bimanual::Workspace.
 
+#include "bimanual/contact_set.hpp"
 #include "bimanual/object_model.hpp"
 #include "bimanual/task_space.hpp"
 
@@ -87,6 +88,30 @@ class SystemModel {
   const Eigen::VectorXd& referenceConfiguration() const { return q_reference_; }
   void setReferenceConfiguration(const Eigen::VectorXd& q);
 
+  /// A further grasp of the object (the third, fourth, ...), beside a and b: `frame` of the robot,
+  /// its placement in the object frame (4x4) and its type (rigid, surface or point). Throws
+  /// UnknownFrame, or InvalidArgument for a frame already in use or a placement not rigid.
+  void addGrasp(const std::string& frame, const Eigen::Matrix4d& placement_in_object,
+                ContactType type = ContactType::Rigid);
+  /// A contact of the robot with the world (a foot, a wheel, a hand on a table) at `spec.frame`,
+  /// held still: J_c v = 0 on its rows. Throws as addGrasp, or InvalidArgument naming a bad
+  /// friction coefficient or foot size.
+  void addWorldContact(const WorldContactSpec& spec);
+  /// The grasps beyond a and b, in the order added.
+  const std::vector<GraspSpec>& extraGrasps() const { return grasps_; }
+  /// The world contacts, in the order added.
+  const std::vector<WorldContactSpec>& worldContacts() const { return contacts_; }
+  /// Number of grasps N (2 + extra grasps).
+  int graspCount() const { return 2 + static_cast<int>(grasps_.size()); }
+  /// Rows of the stacked constraint Jacobian J_c: k for grasp a, the rows of each further grasp,
+  /// the rows of each world contact (contactDimension).
+  int constraintDimension() const;
+  /// True if the robot's root joint is a free flyer (a floating base: nq = nv + 1).
+  bool hasFloatingBase() const;
+  /// True if the model has more than the two grasps a, b or any world contact: a case for
+  /// WholeBodyController (whole_body.hpp), which the two-grasp Controller refuses.
+  bool hasContactList() const { return !grasps_.empty() || !contacts_.empty(); }
+
   /// World placements (4x4) of grasp frames a and b at q (not real-time: allocates its own data).
   std::pair<Eigen::Matrix4d, Eigen::Matrix4d> handPoses(const Eigen::VectorXd& q) const;
 
@@ -99,6 +124,9 @@ class SystemModel {
   Eigen::VectorXd damping_;
   Eigen::MatrixXd S_;
   Eigen::VectorXd q_reference_;
+  std::vector<GraspSpec> grasps_;
+  std::vector<WorldContactSpec> contacts_;
+  pinocchio::FrameIndex checkedContactFrame(const std::string& frame, const char* argument) const;
 };
 
 }  // namespace bimanual

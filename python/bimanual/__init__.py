@@ -9,6 +9,7 @@ from bimanual._core import (
     BimanualError,
     CallOrderError,
     Check,
+    ContactType,
     Controller,
     CostKind,
     FirstOrderFilter,
@@ -57,6 +58,7 @@ from bimanual._core import (
     rough_object_midway,
     torque_with_projector,
     weighted_pseudo_inverse,
+    WholeBodyController,
 )
 from bimanual.systems import (
     baxter_box_system,
@@ -69,10 +71,12 @@ from bimanual.systems import (
 __version__ = "0.1.0"
 
 __all__ = [
+    "WholeBodyController",
     "ArgumentTypeError",
     "BimanualError",
     "CallOrderError",
     "Check",
+    "ContactType",
     "Controller",
     "CostKind",
     "FirstOrderFilter",

@@ -25,6 +25,7 @@ using namespace nb::literals;
 /// identification_bindings.cpp: object identification and Controller.set_object.
 void bindIdentification(nb::module_& m);
 void bindMonitor(nb::module_& m);  // monitor_bindings.cpp
+void bindWholeBody(nb::module_& m);  // whole_body_bindings.cpp
 using namespace bimanual;
 using bimanual::python::ArrayLike;
 using bimanual::python::enumArg;
@@ -65,6 +66,8 @@ PyObject* newException(nb::module_& m, const char* name, PyObject* bases, const 
 
 const char* kSystemWhat = "a bimanual.SystemModel";
 const char* kObjectWhat = "a bimanual.ObjectModel";
+const char* kContactTypeWhat =
+    "a bimanual.ContactType (ContactType.RIGID, ContactType.SURFACE or ContactType.POINT)";
 const char* kTaskSpaceWhat = "a bimanual.TaskSpace (TaskSpace.PLANAR or TaskSpace.SPATIAL)";
 const char* kRouteWhat = "a bimanual.Route (Route.STRUCTURED or Route.PAPER)";
 const char* kCostWhat = "a bimanual.CostKind (CostKind.TORQUE or CostKind.CONTACT_FORCE)";
@@ -320,6 +323,12 @@ of numpy copies keyed by the paper's symbols (world-aligned frames, linear part 
 
 }  // namespace
 
+/// The object reference as Controller.step reads it (whole_body_bindings.cpp reads it so too).
+ObjectReference objectReferenceArg(const SystemModel& s, ArrayLike pose, ArrayLike v,
+                                   ArrayLike vdot) {
+  return anyReference(s, pose, v, vdot);
+}
+
 void bindJointEstimation(nb::module_& m);  // joint_estimation_bindings.cpp
 
 NB_MODULE(_core, m) {
@@ -421,7 +430,8 @@ NB_MODULE(_core, m) {
       .value("CLOSURE", Check::Closure)
       .value("NON_FINITE_RESULT", Check::NonFiniteResult)
       .value("INTERNAL_FORCES", Check::InternalForces)
-      .value("LIMITS", Check::Limits);
+      .value("LIMITS", Check::Limits)
+      .value("CONSTRAINT_RANK", Check::ConstraintRank);
   nb::class_<StepReport>(m, "StepReport",
                          "What the last step found (Controller.last_report): status, the failed "
                          "check, the argument or matrix at fault (what), the entry (index, col), "
@@ -493,6 +503,13 @@ NB_MODULE(_core, m) {
       });
 
   // --- system ------------------------------------------------------------------------------------
+  nb::enum_<ContactType>(m, "ContactType",
+                         "A contact's rows and conditions: RIGID (k rows, bilateral), SURFACE (k "
+                         "rows; unilateral, friction, centre of pressure), POINT (linear rows; "
+                         "unilateral, friction).")
+      .value("RIGID", ContactType::Rigid)
+      .value("SURFACE", ContactType::Surface)
+      .value("POINT", ContactType::Point);
   nb::class_<SystemModel>(m, "SystemModel",
                           "Two arms in one Pinocchio model, the two grasp frames, the object, the "
                           "task space, joint damping and the actuation matrix S (constant).")
@@ -562,6 +579,62 @@ NB_MODULE(_core, m) {
                      s.setReferenceConfiguration(vectorArg(q, "reference_configuration", s.nq()));
                    },
                    "(nq) a configuration at which the chain closes (e.g. the paper's q0)")
+      .def(
+          "add_grasp",
+          [](SystemModel& s, nb::handle frame, ArrayLike placement, nb::handle type) {
+            const Mat T = matrixArg(placement, "placement", 4, 4,
+                                    "a 4x4 placement in the object frame of shape (4, 4)");
+            s.addGrasp(stringArg(frame, "frame"), T,
+                       enumArg<ContactType>(type, "type", kContactTypeWhat));
+          },
+          "frame"_a.none(), "placement"_a, "type"_a.none() = ContactType::Rigid,
+          "A further grasp of the object (beyond frame_a, frame_b): a frame of the robot and its "
+          "placement (4x4) in the object frame.")
+      .def(
+          "add_world_contact",
+          [](SystemModel& s, nb::handle frame, nb::handle type, ArrayLike friction,
+             ArrayLike half_length_x, ArrayLike half_length_y) {
+            WorldContactSpec c;
+            c.frame = stringArg(frame, "frame");
+            c.type = enumArg<ContactType>(type, "type", kContactTypeWhat);
+            c.friction = numberArg(friction, "friction");
+            c.half_length_x = numberArg(half_length_x, "half_length_x");
+            c.half_length_y = numberArg(half_length_y, "half_length_y");
+            s.addWorldContact(c);
+          },
+          "frame"_a.none(), "type"_a.none() = ContactType::Surface, "friction"_a = 0.7,
+          "half_length_x"_a = 0.1, "half_length_y"_a = 0.05,
+          "A contact with the world held still at a frame of the robot (a foot, a wheel): the "
+          "frame's z is the contact normal; a surface contact's sole is the rectangle of "
+          "half-lengths (x, y) about the frame's origin.")
+      .def_prop_ro("extra_grasps",
+                   [](const SystemModel& s) {
+                     nb::list out;
+                     for (const auto& g : s.extraGrasps())
+                       out.append(nb::make_tuple(g.frame, Mat(g.placement), g.type));
+                     return out;
+                   },
+                   "the grasps beyond a and b: (frame, placement, type)")
+      .def_prop_ro("world_contacts",
+                   [](const SystemModel& s) {
+                     nb::list out;
+                     for (const auto& c : s.worldContacts()) {
+                       nb::dict d;
+                       d["frame"] = c.frame;
+                       d["type"] = c.type;
+                       d["friction"] = c.friction;
+                       d["half_length_x"] = c.half_length_x;
+                       d["half_length_y"] = c.half_length_y;
+                       out.append(d);
+                     }
+                     return out;
+                   },
+                   "the contacts with the world, as dicts")
+      .def_prop_ro("grasp_count", &SystemModel::graspCount, "N: 2 + the extra grasps")
+      .def_prop_ro("constraint_dimension", &SystemModel::constraintDimension,
+                   "rows n_c of the stacked constraint Jacobian J_c")
+      .def_prop_ro("has_floating_base", &SystemModel::hasFloatingBase,
+                   "the root joint is a free flyer")
       .def("neutral_configuration", &SystemModel::neutralConfiguration)
       .def(
           "hand_poses",
@@ -1231,4 +1304,5 @@ NB_MODULE(_core, m) {
   bindIdentification(m);  // identification_bindings.cpp (after Controller: adds set_object)
   bindMonitor(m);
   bindJointEstimation(m);
+  bindWholeBody(m);
 }
