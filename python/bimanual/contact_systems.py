@@ -105,13 +105,16 @@ def _talos_free_flyer():
     return reduced, q_half[keep]
 
 
-def _hands_ik(model, q, frames, targets, moving, iterations=200):
+def _hands_ik(model, q, frames, targets, moving, iterations=3000):
     """Positions of `frames` at `targets` by damped least squares over the velocity indices
-    `moving`, from q; raises if it does not converge to 1e-10 m."""
+    `moving`, from q, with the rest of the motion pulling back towards q and every joint kept
+    inside its limits; raises if it does not converge to 1e-10 m."""
     import pinocchio
 
     data = model.createData()
     ids = [model.getFrameId(f) for f in frames]
+    q_home = q.copy()
+    lo, hi = model.lowerPositionLimit, model.upperPositionLimit
     for _ in range(iterations):
         pinocchio.computeJointJacobians(model, data, q)
         pinocchio.updateFramePlacements(model, data)
@@ -121,9 +124,12 @@ def _hands_ik(model, q, frames, targets, moving, iterations=200):
         J = np.vstack([pinocchio.getFrameJacobian(model, data, i,
                                                    pinocchio.LOCAL_WORLD_ALIGNED)[:3, moving]
                        for i in ids])
+        J_pinv = J.T @ np.linalg.inv(J @ J.T + 1e-10 * np.eye(len(err)))
+        home = pinocchio.difference(model, q, q_home)[moving]
         dq = np.zeros(model.nv)
-        dq[moving] = J.T @ np.linalg.solve(J @ J.T + 1e-8 * np.eye(len(err)), err)
+        dq[moving] = J_pinv @ err + 0.1 * (home - J_pinv @ (J @ home))
         q = pinocchio.integrate(model, q, dq)
+        q[7:] = np.clip(q[7:], lo[7:], hi[7:])
     raise InvalidArgumentError(f"targets: the hands do not reach {targets} (residual "
                                f"{np.max(np.abs(err)):.3g} m)")
 

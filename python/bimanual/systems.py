@@ -203,13 +203,19 @@ def from_pinocchio(model, frame_a: str, frame_b: str, task_space: TaskSpace,
 
 def copy_system(system: SystemModel) -> SystemModel:
     """An independent copy of a system (robot through Pinocchio's text archive, the object, S,
-    damping, gravity and reference configuration), e.g. to give a controller a rough object."""
+    damping, gravity, reference configuration, further grasps and world contacts), e.g. to give a
+    controller a rough object."""
     copy = SystemModel.from_serialized_robot(system.serialized_robot(), system.frame_a,
                                              system.frame_b, system.task_space, system.object)
     copy.gravity = np.asarray(system.gravity)
     copy.damping = np.asarray(system.damping)
     copy.actuation = np.asarray(system.actuation)
     copy.reference_configuration = np.asarray(system.reference_configuration)
+    for frame, placement, kind in system.extra_grasps:
+        copy.add_grasp(frame, placement, kind)
+    for c in system.world_contacts:
+        copy.add_world_contact(c["frame"], c["type"], c["friction"], c["half_length_x"],
+                               c["half_length_y"])
     return copy
 
 
@@ -226,12 +232,17 @@ def effort_limits(system) -> np.ndarray:
     """The robot's joint effort limits from its model (the URDF's ``<limit effort>``), one per
     actuator; needs S = I. A joint without an effort limit (0 in the model) is an error naming it."""
     S = np.asarray(system.actuation)
-    if S.shape[0] != S.shape[1] or not np.array_equal(S, np.eye(S.shape[0])):
-        raise InvalidArgumentError("torque_limits: 'urdf' needs one actuator per joint (S = I), "
-                                   f"got S of shape {S.shape}")
+    selection = S.shape[0] <= S.shape[1] and np.all((S == 0) | (S == 1)) and np.all(
+        S.sum(axis=1) == 1) and np.all(S.sum(axis=0) <= 1)
+    if not selection:
+        raise InvalidArgumentError("torque_limits: 'urdf' needs one actuator per actuated joint "
+                                   f"(S = I, or rows of I as for a floating base), got S of shape "
+                                   f"{S.shape}")
     model = to_pinocchio(system)
-    upper = np.asarray(model.upperEffortLimit, dtype=float)
+    dof = np.argmax(S, axis=1)  # the degree of freedom of each actuator
+    upper = np.asarray(model.upperEffortLimit, dtype=float)[dof]
     names = [model.names[j] for j in range(1, model.njoints) for _ in range(model.joints[j].nv)]
+    names = [names[i] for i in dof]
     missing = [n for n, u in zip(names, upper) if not (u > 0 and np.isfinite(u))]
     if missing:
         raise InvalidArgumentError("torque_limits: 'urdf' needs an effort limit > 0 on every joint, "

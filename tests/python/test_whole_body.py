@@ -318,5 +318,5 @@ def test_step_input_errors(talos):
         WholeBodyController(talos, posture_kp=-1.0)
     with pytest.raises(InvalidArgumentError, match="S: expected at least"):
         fixed = talos_standing_system()
-        fixed.actuation = np.eye(talos.nv)[10:]  # too few actuators
+        fixed.actuation = np.eye(talos.nv)[30:]  # 6 actuators for 18 free directions
         WholeBodyController(fixed)

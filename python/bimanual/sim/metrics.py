@@ -243,4 +243,6 @@ def run_summary(log: Log) -> dict:
         out["reaction"] = rec.get("reaction")
     if "identification" in rec:
         out["identification"] = rec["identification"]
+    if "standing" in rec:  # a robot on its world contacts (bimanual.sim.standing_metrics)
+        out.update(rec["standing"])
     return out

@@ -25,7 +25,7 @@ import math
 import numpy as np
 import pinocchio as pin
 
-from bimanual._core import InvalidArgumentError, SystemModel, TaskSpace
+from bimanual._core import ContactType, InvalidArgumentError, SystemModel, TaskSpace
 from bimanual.sim.plant import PeriodRecord, PlantState
 from bimanual.sim.settings import INTEGRATORS, PlantSettings
 from bimanual.sim.spatial import PLANAR_ROWS, planar_coordinates, planar_pose
@@ -79,23 +79,16 @@ class PinocchioPlant:
                                 pin.Inertia(obj.mass, np.zeros(3), np.asarray(obj.inertia)),  # at the CoM
                                 pin.SE3.Identity())
         self.model, self.data = model, model.createData()
+        self.robot = robot
         # Welds: the hand frame (joint1) and the grasp frame on the object (joint2); grasp_i is the
         # hand frame's placement in the object frame, so they coincide when the chain is closed.
-        self.constraint_models = pin.StdVec_RigidConstraintModel()
-        for frame_name, grasp in ((system.frame_a, obj.grasp_a), (system.frame_b, obj.grasp_b)):
-            frame = robot.frames[robot.getFrameId(frame_name)]
-            cm = pin.RigidConstraintModel(
-                pin.ContactType.CONTACT_6D, model, frame.parentJoint, frame.placement,
-                self.object_joint, pin.SE3(np.asarray(grasp)), pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-            cm.name = f"weld_{frame_name}"
-            gains = cm.m_baumgarte_parameters  # scalars in Pinocchio 4.1
-            gains.Kp, gains.Kd = p.baumgarte_kp, p.baumgarte_kd
-            cm.m_baumgarte_parameters = gains
-            self.constraint_models.append(cm)
-        self.constraint_datas = pin.StdVec_RigidConstraintData()
-        for cm in self.constraint_models:
-            self.constraint_datas.append(cm.createData())
-        pin.initConstraintDynamics(model, self.data, self.constraint_models, self.constraint_datas)
+        # A point grasp keeps only the position (3-D). Then the world contacts, welded where
+        # ``reset`` finds them (a point contact: its position).
+        self._grasps = [(system.frame_a, np.asarray(obj.grasp_a), ContactType.RIGID),
+                        (system.frame_b, np.asarray(obj.grasp_b), ContactType.RIGID)]
+        self._grasps += [(f, np.asarray(T), t) for f, T, t in system.extra_grasps]
+        self.world_contacts = [(c["frame"], c["type"]) for c in system.world_contacts]
+        self.floating = bool(system.has_floating_base)
         self.prox = pin.ProximalSettings(p.proximal_accuracy, p.proximal_mu, p.proximal_max_iter)
         self._rows = np.concatenate([PLANAR_ROWS, 6 + PLANAR_ROWS]) if self.planar else np.arange(12)
         self.damping = np.asarray(system.damping, dtype=float)  # (nv_r)
@@ -104,11 +97,49 @@ class PinocchioPlant:
         self._act = np.zeros(self.nv_r)
         self.reset(system.reference_configuration)
 
+    def _weld(self, frame_name: str, kind, joint2: int, placement2: pin.SE3):
+        robot, p = self.robot, self.settings.pinocchio
+        frame = robot.frames[robot.getFrameId(frame_name)]
+        ct = pin.ContactType.CONTACT_3D if kind == ContactType.POINT else pin.ContactType.CONTACT_6D
+        cm = pin.RigidConstraintModel(ct, self.model, frame.parentJoint, frame.placement, joint2,
+                                      placement2, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        cm.name = f"weld_{frame_name}"
+        gains = cm.m_baumgarte_parameters  # scalars in Pinocchio 4.1
+        gains.Kp, gains.Kd = p.baumgarte_kp, p.baumgarte_kd
+        cm.m_baumgarte_parameters = gains
+        return cm
+
+    def _make_constraints(self, q: np.ndarray) -> None:
+        """The welds of the grasps, then of the world contacts at their placements at q."""
+        robot = self.robot
+        rd = robot.createData()
+        pin.framesForwardKinematics(robot, rd, q)
+        self.constraint_models = pin.StdVec_RigidConstraintModel()
+        for frame_name, grasp, kind in self._grasps:
+            self.constraint_models.append(
+                self._weld(frame_name, kind, self.object_joint, pin.SE3(grasp)))
+        self._world_rows = []
+        row = sum(3 if kind == ContactType.POINT else 6 for _, _, kind in self._grasps)
+        for frame_name, kind in self.world_contacts:
+            self.constraint_models.append(
+                self._weld(frame_name, kind, 0, pin.SE3(rd.oMf[robot.getFrameId(frame_name)])))
+            n = 3 if kind == ContactType.POINT else 6
+            self._world_rows.append(np.arange(row, row + n))
+            row += n
+        self._world_index = (np.concatenate(self._world_rows) if self._world_rows
+                             else np.zeros(0, dtype=int))
+        self.constraint_datas = pin.StdVec_RigidConstraintData()
+        for cm in self.constraint_models:
+            self.constraint_datas.append(cm.createData())
+        pin.initConstraintDynamics(self.model, self.data, self.constraint_models,
+                                   self.constraint_datas)
+
     # --- the protocol ----------------------------------------------------------------------
     def reset(self, q: np.ndarray) -> None:
         q = np.asarray(q, dtype=float)
         if q.shape != (self.nq_r,) or not np.all(np.isfinite(q)):
             raise InvalidArgumentError(f"q: expected {self.nq_r} finite values, got shape {q.shape}")
+        self._make_constraints(q)
         T_a, _ = self.system.hand_poses(q)
         T_o = np.asarray(T_a) @ np.linalg.inv(np.asarray(self.system.object.grasp_a))
         if self.planar:
@@ -134,13 +165,20 @@ class PinocchioPlant:
             a = self._step()  # its first dynamics call: the state the step leaves from
             if i == 0:
                 lam_after, a_after = self._lambda, a[: self.nv_r].copy()
+                world_after = self._world_lambda
             worst = [max(worst[0], self._closure[0]), max(worst[1], self._closure[1])]
         a_end = self._forward()[: self.nv_r].copy()  # the state of t_(k+1) under the same torque
         worst = [max(worst[0], self._closure[0]), max(worst[1], self._closure[1])]
         period = n_steps * self.step_s
+        extras = {}
+        if self.world_contacts:  # the world's forces on the robot, the controller's row order
+            extras = {"world_forces_after": world_after, "world_forces_end": self._world_lambda}
         return PeriodRecord(lambda_after=lam_after, lambda_end=self._lambda, a_after=a_after,
                             a_end=a_end, a_mean=(self.x_v[: self.nv_r] - v0) / period,
-                            closure_position=worst[0], closure_orientation=worst[1])
+                            closure_position=worst[0], closure_orientation=worst[1],
+                            extras=extras)
+
+
 
     # --- helpers ---------------------------------------------------------------------------
     def object_pose(self) -> np.ndarray:
@@ -164,6 +202,8 @@ class PinocchioPlant:
         closure error."""
         a = self._accel(self.x_q, self.x_v)
         self._lambda = self.data.lambda_c[self._rows].reshape(len(self.contact_names), self.k)  # fancy indexing copies
+        # the world contacts' forces on the robot (force, then moment), the controller's order
+        self._world_lambda = self.data.lambda_c[self._world_index]
         ea = self.constraint_datas[0].contact_placement_error.np
         eb = self.constraint_datas[1].contact_placement_error.np
         self._closure = (max(math.sqrt(ea[0] ** 2 + ea[1] ** 2 + ea[2] ** 2),

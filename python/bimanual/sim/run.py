@@ -233,6 +233,10 @@ def make_monitoring(setup: Setup, ctrl, period: float):
 
 
 def make_controller(setup: Setup):
+    if setup.system.grasp_count > 2 or setup.system.world_contacts:  # the whole-body controller
+        from bimanual.sim.whole_body_control import WholeBodyControl
+
+        return WholeBodyControl(setup)
     if setup.controller.type == "full_model":
         return _FullModel(setup)
     if setup.controller.type == "model_free":
@@ -397,5 +401,9 @@ def run(setup: Setup, plant: Plant | None = None, horizon_s: float | None = None
             break
     if monitoring is not None:
         log.records.update(monitoring.records(log))
+    if system.world_contacts:
+        from bimanual.sim.standing_metrics import standing_record
+
+        log.records["standing"] = standing_record(system, log)
     log.wall_time_s = time.perf_counter() - wall0
     return log

@@ -94,6 +94,10 @@ class ControllerSettings:
     object_com_error: tuple = setting(
         (0.0, 0.0, 0.0), "m", "the full-model controller's CoM minus the true CoM, object frame "
         "(the grasp points stay where they are on the object)")
+    com_task: bool = setting(True, "", "floating base: hold the robot's centre of mass at its "
+                             "initial position, in priority with the object (full model)")
+    com_kp: float = setting(100.0, "1/s^2", "floating base: centre-of-mass PD, stiffness")
+    com_kd: float = setting(20.0, "1/s", "floating base: centre-of-mass PD, damping")
     model_free: ModelFreeSettings = setting(ModelFreeSettings(), "", "used when type = model_free")
 
 

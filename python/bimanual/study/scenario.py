@@ -45,6 +45,7 @@ from bimanual.study.grasp_checks import MUJOCO_MAX_IMPEDANCE, check_grasp as _ch
 from bimanual.study.grasp_checks import present as _present
 from bimanual.study.reader import ScenarioError, Source, read_table, show, tomllib
 from bimanual.study.sensor_checks import check_against_system, check_sensors as _check_sensors
+from bimanual.study.standing import check_contacts, floating_system, initial_configuration
 from bimanual.study.schema import BUILTINS, ERD_PREFIX, MOVED_KEYS, SETTINGS_DOMAINS, Scenario
 from bimanual.systems import example_robot_data_dir, paper_planar_system
 
@@ -134,6 +135,7 @@ def _check(s: Scenario, doc: dict, src: Source) -> None:
         _check_builtin(s, doc, src)
     else:
         _check_urdf_robot(s, doc, src)
+        check_contacts(s, doc, src)
     r = s.robot
     for j in r.q_locked:
         if j not in r.locked_joints:
@@ -305,16 +307,25 @@ def build(s: Scenario, short: bool = False, check_reach: bool = True):
 
     r, o = s.robot, s.object
     urdf = resolve_urdf(s)
-    system = _urdf_system(s, urdf)
-    names = list(system.joint_names)
+    if r.floating_base:
+        system, names = floating_system(s, urdf)
+    else:
+        system = _urdf_system(s, urdf)
+        names = list(system.joint_names)
     missing = [j for j in names if j not in r.initial_configuration]
     unknown = [j for j in r.initial_configuration if j not in names]
     if unknown or missing:
         raise s.error(("robot", "initial_configuration"), f"expected one value for each free joint "
                       f"{names}; missing {missing}, unknown {unknown}", table=True)
-    q0 = np.array([r.initial_configuration[j] for j in names])  # (nq)
+    if r.floating_base:
+        q0 = initial_configuration(s, names)  # (nq): base pose, then the joints
+    else:
+        q0 = np.array([r.initial_configuration[j] for j in names])  # (nq)
     system.gravity = np.array(r.gravity)
-    system.damping = np.full(system.nv, r.damping)
+    damping = np.full(system.nv, r.damping)
+    if r.floating_base:
+        damping[:6] = 0.0  # the free flyer's base has no joint to damp
+    system.damping = damping
     T_a, T_b = (np.asarray(T) for T in system.hand_poses(q0))
     gap = np.linalg.norm(T_a[:3, 3] - T_b[:3, 3])
     if gap < 1e-3:
@@ -338,7 +349,7 @@ def build(s: Scenario, short: bool = False, check_reach: bool = True):
             pad_frames(setup, s.grasp.pad_half_size)
         except PadPlacementError as e:
             raise s.error(("grasp", e.key), e.detail) from None
-    if check_reach:
+    if check_reach and not r.floating_base:  # the closed-chain IK would move the base freely
         check_waypoints_reach(s, setup)
     return setup
 

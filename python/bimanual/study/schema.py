@@ -63,6 +63,8 @@ SETTINGS_DOMAINS = {
     "ControllerSettings.kd": NONNEGATIVE,
     "ControllerSettings.posture_kp": NONNEGATIVE,
     "ControllerSettings.posture_kd": NONNEGATIVE,
+    "ControllerSettings.com_kp": NONNEGATIVE,
+    "ControllerSettings.com_kd": NONNEGATIVE,
     "PinocchioPlantSettings.baumgarte_kp": NONNEGATIVE,
     "PinocchioPlantSettings.baumgarte_kd": NONNEGATIVE,
     "PinocchioPlantSettings.proximal_mu": POSITIVE,
@@ -134,6 +136,27 @@ Vector3 = Tuple[float, float, float]
 
 
 # --- the tables ------------------------------------------------------------------------------------
+CONTACT_TYPES = ("surface", "point", "rigid")
+
+
+@dataclass(frozen=True)
+class WorldContactSettings:
+    """A contact of the robot with the ground, held still: a sole, a wheel, a hand on a table."""
+
+    frame: Optional[str] = key(None, "", "the robot's frame at the contact; its z axis is the "
+                                         "contact normal, pointing into the robot", required=True)
+    type: str = key("surface", "", "surface: a flat sole (unilateral, friction, centre of "
+                                   "pressure); point: a point (unilateral, friction; a locked "
+                                   "wheel); rigid: a weld", CONTACT_TYPES)
+    friction: float = key(0.7, "", "Coulomb friction coefficient", domain=POSITIVE)
+    half_lengths: Tuple[float, float] = key((0.1, 0.05), "m", "surface: the sole's half-lengths "
+                                            "along the frame's x and y (centred on its origin)",
+                                            domain=POSITIVE)
+    radius: float = key(0.0, "m", "point: the wheel's radius for MuJoCo's collision sphere (the "
+                                  "frame is the wheel's centre, the ground point is radius below)",
+                        domain=NONNEGATIVE)
+
+
 @dataclass(frozen=True)
 class RobotSettings:
     """A URDF robot (urdf, frame_a, frame_b, joints) or a built-in system (builtin, variant)."""
@@ -154,6 +177,14 @@ class RobotSettings:
     damping: float = key(0.0, "N m s/rad", "URDF robots: viscous joint damping, model and plant",
                          domain=NONNEGATIVE)
     gravity: Vector3 = key((0.0, 0.0, -9.81), "m/s^2", "URDF robots: gravity, world frame")
+    floating_base: bool = key(False, "", "URDF robots: a free-flyer root joint, not actuated "
+                                         "(S = [0 I]); the robot stands on its [[robot.contacts]]")
+    base_position: Vector3 = key((0.0, 0.0, 0.0), "m", "floating base: the root link's initial "
+                                                      "position, world frame")
+    base_rpy_deg: Vector3 = key((0.0, 0.0, 0.0), "deg", "floating base: the root link's initial "
+                                                       "roll, pitch, yaw (world axes)")
+    contacts: Tuple[WorldContactSettings, ...] = key((), "", "floating base: the contacts with "
+                                                     "the ground")
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,73 @@
+"""The closed loop's whole-body controller: ``bimanual.WholeBodyController`` for a system with a
+contact list (a floating base standing on its contacts, more than two grasps).
+
+Level 2 holds the robot's centre of mass at its position at q0 (``[controller] com_task``) beside
+the object's pose; the posture pulls towards q0, base pose included. Each step records the
+controller's status, its predicted world-contact forces (``world_forces_hat``, the rows of
+``constraint_forces`` after the grasps, in the plant's order) and the margin of the contact
+conditions (``contact_margin`` [N]: negative when a sole would have to pull, slide or tip).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from bimanual._core import InvalidArgumentError, Status, WholeBodyController
+from bimanual.sim.plant import PlantState, PeriodRecord
+from bimanual.sim.spatial import planar_pose, pose_error
+from bimanual.systems import to_pinocchio
+
+SUCCEEDED = (Status.OK, Status.CONSTRAINED, Status.RELAXED)
+
+
+class WholeBodyControl:
+    """The step of ``bimanual.sim.run`` for a system with a contact list."""
+
+    def __init__(self, setup):
+        c = setup.controller
+        if c.type != "full_model":
+            raise InvalidArgumentError("controller type: a system with world contacts or more "
+                                       "than two grasps takes the full-model whole-body "
+                                       f"controller; expected 'full_model', got {c.type!r}")
+        system = setup.system
+        self.ctrl = WholeBodyController(system, kp=c.kp, kd=c.kd, com_kp=c.com_kp,
+                                        com_kd=c.com_kd, posture_kp=c.posture_kp,
+                                        posture_kd=c.posture_kd, q_posture=np.asarray(setup.q0))
+        self.com_des = None
+        if c.com_task and system.world_contacts and not setup.planar:
+            robot = to_pinocchio(system)
+            self.com_des = np.array(pin.centerOfMass(robot, robot.createData(),
+                                                     np.asarray(setup.q0)))
+        self.k, self.planar = setup.k, setup.planar
+        self.n_grasp_rows = system.constraint_dimension - sum(
+            len(self.ctrl_rows(j)) for j in range(len(system.world_contacts)))
+        self.valid = True
+        self.stop_reason = ""
+        self.extras = {}
+        self.lambda_m = self.lambda_s = None
+
+    def ctrl_rows(self, j: int) -> np.ndarray:
+        c = self.ctrl
+        start = c.contact_offset(j)
+        return np.arange(start, start + len(c.contact_force(j)))
+
+    def step(self, s: PlantState, ref: tuple, _prev: PeriodRecord | None) -> np.ndarray:
+        c = self.ctrl
+        zero = np.zeros(3)
+        com = {} if self.com_des is None else dict(com_des=self.com_des, vcom_des=zero,
+                                                   acom_des=zero)
+        status = c.try_step(s.q, s.v, *ref, **com)
+        if status not in SUCCEEDED:
+            c.step(s.q, s.v, *ref, **com)  # raises the failed check's exception
+        tau = np.array(c.tau)
+        forces = np.array(c.constraint_forces)
+        margin = c.contact_margin
+        self.extras = {"whole_body_status": status.name.lower(),
+                       "world_forces_hat": forces[self.n_grasp_rows:],
+                       "contact_margin": float(margin["margin"])}
+        self.lambda_hat = np.array(c.grasp_forces)[:, :2].T.copy()  # (2, k): hands a, b
+        self.lambda_m = self.lambda_s = None  # split by the loop with the plant's grasp matrix
+        T_des = planar_pose(ref[0]) if self.planar else ref[0]
+        self.controlled_point_error = pose_error(T_des, s.T_o, self.planar)
+        return tau
