@@ -178,3 +178,51 @@ def talos_standing_system(mass: float = 2.0, width: float | None = None,
     system.actuation = S
     system.reference_configuration = q
     return system
+
+
+#: CENTAURO's joints held at zero in the standing system: the wheels (locked: point contacts)
+#: and the head's sensors.
+CENTAURO_LOCKED_JOINTS = ("j_wheel_1", "j_wheel_2", "j_wheel_3", "j_wheel_4", "d435_head_joint",
+                          "velodyne_joint")
+
+
+def centauro_standing_system(mass: float = 2.0, size=(0.2, 0.3, 0.2)) -> SystemModel:
+    """CENTAURO on its four legs (free flyer, n = 45 - 6 locked = 39), wheels locked, holding a
+    box between its ball hands: the robot of [Shahbazi].
+
+    Grasps ``ball1_tip`` (a, left) and ``ball2_tip`` (b); world contacts the wheels' ground points
+    ``contact_1`` ... ``contact_4`` (point contacts, mu 0.7). The reference configuration is the
+    SRDF's ``homing_nominal`` with the base 0.811 m up (the contact points on z = 0); the box's
+    CoM midway between the hands, world-aligned. S = [0 I].
+    """
+    import pinocchio
+
+    mass = float(real_array("mass", mass, shape=(), positive=True))
+    size = real_array("size", size, shape=(3,), positive=True)
+    root = example_robot_data_dir() / "centauro_description"
+    full = pinocchio.buildModelFromUrdf(str(root / "urdf" / "centauro.urdf"),
+                                        pinocchio.JointModelFreeFlyer())
+    pinocchio.loadReferenceConfigurations(full, str(root / "srdf" / "centauro.srdf"), False)
+    q_full = np.array(full.referenceConfigurations["homing_nominal"])
+    q_full[2] = 0.811
+    locked = [full.getJointId(n) for n in CENTAURO_LOCKED_JOINTS]
+    for j in locked:
+        q_full[full.joints[j].idx_q] = 0.0
+    model = pinocchio.buildReducedModel(full, locked, q_full)
+    keep = [i for i in range(full.nq) if not any(full.joints[j].idx_q == i for j in locked)]
+    q = q_full[keep]
+    data = model.createData()
+    pinocchio.framesForwardKinematics(model, data, q)
+    T_a = data.oMf[model.getFrameId("ball1_tip")].homogeneous
+    T_b = data.oMf[model.getFrameId("ball2_tip")].homogeneous
+    T_o = np.eye(4)
+    T_o[:3, 3] = 0.5 * (T_a[:3, 3] + T_b[:3, 3])
+    obj = ObjectModel.from_poses(mass, _box_inertia(mass, size), T_o, T_a, T_b)
+    system = from_pinocchio(model, "ball1_tip", "ball2_tip", TaskSpace.SPATIAL, obj)
+    for i in range(1, 5):
+        system.add_world_contact(f"contact_{i}", ContactType.POINT, 0.7)
+    S = np.zeros((model.nv - 6, model.nv))
+    S[:, 6:] = np.eye(model.nv - 6)
+    system.actuation = S
+    system.reference_configuration = q
+    return system
