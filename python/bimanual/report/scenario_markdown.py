@@ -97,6 +97,32 @@ def results_section(summary: dict) -> list[str]:
     return ["## Results", "", *table(("quantity", "value"), rows), ""]
 
 
+def standing_section(summary: dict) -> list[str]:
+    """A robot on its world contacts (bimanual.sim.standing_metrics)."""
+    r = summary["run"]
+    if "foot_slip_max_m" not in r:
+        return []
+    rows = []
+    if r.get("base_drift_m") is not None:
+        rows.append(("largest drift of the floating base from its start", f"{num(1000 * r['base_drift_m'])} mm"))
+    rows += [("largest slip of a contact point (horizontal)", f"{num(1000 * r['foot_slip_max_m'])} mm"),
+             ("largest lift of a contact point", f"{num(1000 * r['foot_lift_max_m'])} mm"),
+             ("smallest distance of the CoM's projection to the support polygon's edge",
+              f"{num(1000 * r['com_margin_min_m'])} mm")]
+    if r.get("world_force_prediction_rel_max") is not None:
+        rows.append(("predicted vs simulated world-contact forces, max relative error",
+                     num(r["world_force_prediction_rel_max"])))
+    if r.get("world_force_prediction_rel_max_settled") is not None:
+        rows.append(("the same after the start's transient",
+                     num(r["world_force_prediction_rel_max_settled"])))
+    if "contact_margin_min_n" in r:
+        rows.append(("smallest margin of the contact conditions the controller's forces keep "
+                     "(normal force, friction, centre of pressure)", f"{num(r['contact_margin_min_n'])} N"))
+    return ["## Standing", "", "The slip and lift are measured from where the contacts stood at "
+            "the start (the MuJoCo plant: after the robot settled on its soft contacts).", "",
+            *table(("quantity", "value"), rows), ""]
+
+
 def components_section(summary: dict, log: Log) -> list[str]:
     """The RMS-based prediction error per contact and component."""
     names = force_names(log.contact_names, log.k, units=False)
@@ -161,7 +187,8 @@ def build(summary: dict, log: Log, setup: Setup, facts: dict, files: list[str],
           settle_s: float) -> str:
     """The whole report.md of a scenario run."""
     return "\n".join([*header(summary, setup, facts), *setup_section(summary, log, setup, facts),
-                      *results_section(summary), *limits_section(summary),
+                      *results_section(summary), *standing_section(summary),
+                      *limits_section(summary),
                       *monitoring_section(summary),
                       *components_section(summary, log), *studies_section(summary),
                       *weld_study_section(summary, settle_s), *figures_section(summary, files)])

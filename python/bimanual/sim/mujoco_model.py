@@ -281,9 +281,10 @@ def build_spec(setup, step_s: float, m: MujocoPlantSettings | None = None,
     # No silent reset to the initial state when the accelerations blow up (the plant reports that
     # as a divergence instead); no contacts at all with welded hands.
     opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
-    if not surface:
+    floating = bool(system.has_floating_base)
+    if not surface and not floating:
         opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
-    else:
+    if surface or floating:
         opt.cone, opt.impratio = cone_flag(m.contact_cone), float(m.contact_impratio)
         opt.noslip_iterations = int(m.contact_noslip_iterations)
     opt.jacobian = int(mujoco.mjtJacobian.mjJAC_DENSE)
@@ -293,11 +294,12 @@ def build_spec(setup, step_s: float, m: MujocoPlantSettings | None = None,
         j.armature, j.frictionloss, j.limited, j.actfrclimited = 0.0, 0.0, _OFF, _OFF
     for g in spec.geoms:
         g.contype, g.conaffinity = 0, 0
-    n = len(system.joint_names)
-    damping = np.asarray(system.damping, dtype=float)  # (nv), 1-DoF joints
+    joints = list(system.joint_names)[1 if floating else 0:]  # 1-DoF joints (not the free flyer)
+    n = len(joints)
+    damping = np.asarray(system.damping, dtype=float)[6 if floating else 0:]  # (n)
     viscous = per_joint(plant.joint_friction_viscous, n, "joint_friction_viscous")  # [N m s/rad]
     coulomb = per_joint(plant.joint_friction_coulomb, n, "joint_friction_coulomb")  # (nv) [N m]
-    for i, jn in enumerate(system.joint_names):
+    for i, jn in enumerate(joints):
         if spec.joint(jn) is None:
             raise InvalidArgumentError(f"joint {jn!r}: not in the MuJoCo model of {setup.urdf}")
         spec.joint(jn).damping = np.array([damping[i] + viscous[i], 0.0, 0.0])
@@ -358,6 +360,10 @@ def build_spec(setup, step_s: float, m: MujocoPlantSettings | None = None,
         else:  # the object on a fixture: welded to the world where it starts
             add_weld(spec, "weld_world", mujoco.mjtObj.mjOBJ_BODY, "object", "world",
                      m.weld_solref, m.weld_solimp)
+    if floating:  # a free joint, the floor and the contacts' geoms (bimanual.sim.mujoco_floor)
+        from bimanual.sim.mujoco_floor import add_floor
+
+        add_floor(spec, setup, m, contact_pair)
     if sticks:
         add_sticks(spec)
     return spec

@@ -118,10 +118,21 @@ class MujocoPlant:
         self.model = self.spec.compile()
         self.data = mujoco.MjData(self.model)
         md = self.model
-        names = list(self.system.joint_names)
+        self.floating = bool(self.system.has_floating_base)
+        names = list(self.system.joint_names)[1 if self.floating else 0:]  # 1-DoF joints
         self._qadr = np.array([md.jnt_qposadr[md.joint(n).id] for n in names])
         self._dadr = np.array([md.jnt_dofadr[md.joint(n).id] for n in names])
         self._act = np.array([md.actuator(f"motor_{n}").id for n in names])
+        self._jv = np.arange(6 if self.floating else 0, self.system.nv)  # their velocity indices
+        self._base = None
+        if self.floating:  # the free joint and the world contacts (bimanual.sim.mujoco_floor)
+            from bimanual.sim.mujoco_floor import FreeBase, contact_geom_name
+
+            self._base = FreeBase(md)
+            n_w = len(self.system.world_contacts)
+            self._floor_geoms = [md.geom(contact_geom_name(i)).id for i in range(n_w)]
+            self._floor_sites = [md.site(f"{contact_geom_name(i)}_frame").id for i in range(n_w)]
+            self._holds = [md.equality(f"hold_{n}").id for n in names]
         jo = md.joint("object_free").id
         self._oq, self._od = md.jnt_qposadr[jo], md.jnt_dofadr[jo]
         self._obody = md.body("object").id
@@ -191,8 +202,9 @@ class MujocoPlant:
     # --- the protocol ----------------------------------------------------------------------
     def reset(self, q: np.ndarray) -> None:
         q = np.asarray(q, dtype=float)
-        if q.shape != (len(self._qadr),) or not np.all(np.isfinite(q)):
-            raise InvalidArgumentError(f"q: expected {len(self._qadr)} finite values, got shape {q.shape}")
+        nq = self.system.nq
+        if q.shape != (nq,) or not np.all(np.isfinite(q)):
+            raise InvalidArgumentError(f"q: expected {nq} finite values, got shape {q.shape}")
         mujoco.mj_resetData(self.model, self.data)
         T_a, _ = self.system.hand_poses(q)
         self.set_configuration(q, np.asarray(T_a) @ np.linalg.inv(np.asarray(self.system.object.grasp_a)))
@@ -205,21 +217,49 @@ class MujocoPlant:
         self.mass_changed = False
         self._rng = np.random.default_rng(self.settings.seed)  # the torque noise
         self._ring_filled, self._ring_i = False, 0
+        if self.floating:
+            self._settle()
         mujoco.mj_forward(self.model, self.data)
+
+    def _settle(self) -> None:
+        """The robot standing still: joints held at q0 by their equalities, it settles on its
+        contacts for SETTLE_S; then the joints are released and the velocities zeroed."""
+        from bimanual.sim.mujoco_floor import SETTLE_S
+
+        m, d = self.model, self.data
+        d.eq_active[self._holds] = 1
+        for _ in range(int(round(SETTLE_S / self.step_s))):
+            mujoco.mj_step(m, d)
+        d.eq_active[self._holds] = 0
+        d.qvel[:] = 0.0
+        d.time = 0.0
 
     def state(self) -> PlantState:
         d = self.data
         qo = d.qpos[self._oq:self._oq + 7]
-        return PlantState(t=self.t, q=d.qpos[self._qadr].copy(), v=d.qvel[self._dadr].copy(),
+        return PlantState(t=self.t, q=self._q(), v=self._v(),
                           T_o=pose(rotation_from_wxyz(qo[3:]), qo[:3]))
+
+    def _q(self) -> np.ndarray:
+        """The robot's configuration in Pinocchio's convention (free flyer: p, x y z w)."""
+        q = self.data.qpos[self._qadr]
+        return np.concatenate([self._base.get_q(self.data), q]) if self.floating else q.copy()
+
+    def _v(self) -> np.ndarray:
+        v = self.data.qvel[self._dadr]
+        return np.concatenate([self._base.get_v(self.data), v]) if self.floating else v.copy()
+
+    def _a(self) -> np.ndarray:
+        a = self.data.qacc[self._dadr]
+        return np.concatenate([self._base.get_a(self.data), a]) if self.floating else a.copy()
 
     def hold(self, tau: np.ndarray, n_steps: int) -> PeriodRecord:
         m, d, p = self.model, self.data, self.settings
-        v0 = d.qvel[self._dadr].copy()
+        v0 = self._v()
         tau = np.asarray(tau, dtype=float)
         if p.torque_noise > 0:
             tau = tau + p.torque_noise * self._rng.standard_normal(tau.shape)
-        command = self.S.T @ tau  # (nv_r) joint torques
+        command = (self.S.T @ tau)[self._jv]  # the 1-DoF joints' torques (no base actuator)
         worst = [0.0, 0.0]
         release_s = self.grasp.weld_release_s - 0.5 * self.step_s  # the first step from then on
         mass_s = p.mass_change_time_s - 0.5 * self.step_s
@@ -234,7 +274,8 @@ class MujocoPlant:
             mujoco.mj_step(m, d)  # forward + integrate: efc_* and qacc belong to the state it left
             self.t += self.step_s
             if i == 0:
-                lam_after, a_after = self._hand_wrenches(), d.qacc[self._dadr].copy()
+                lam_after, a_after = self._hand_wrenches(), self._a()
+                world_after = self._world_wrenches()
             worst = np.maximum(worst, self._closure())
             if self.released and not self.dropped:
                 self.dropped = bool(np.any(self._pad_contacts() == 0))
@@ -244,14 +285,23 @@ class MujocoPlant:
         bad = [w for w in _DIVERGENCE_WARNINGS if d.warning[int(getattr(mujoco.mjtWarning, w))].number > 0]
         if bad:  # MuJoCo met NaN or huge accelerations (it would otherwise reset itself silently)
             raise SimulationDiverged(f"MuJoCo warns {', '.join(bad)} at t = {self.t:.4g} s")
+        floor = ({"world_forces_after": world_after, "world_forces_end": self._world_wrenches()}
+                 if self.floating else {})
         return PeriodRecord(lambda_after=lam_after, lambda_end=self._hand_wrenches(), a_after=a_after,
-                            a_end=d.qacc[self._dadr].copy(),
-                            a_mean=(d.qvel[self._dadr] - v0) / (n_steps * self.step_s),
+                            a_end=self._a(),
+                            a_mean=(self._v() - v0) / (n_steps * self.step_s),
                             closure_position=float(worst[0]), closure_orientation=float(worst[1]),
                             extras={**(self.grasp_record() if self.surface else {}),
                                     "ft_ideal": self.ft_ideal(),
                                     "push_force": d.xfrc_applied[self._obody, :3].copy(),
-                                    "object_mass": float(m.body_mass[self._obody])})
+                                    "object_mass": float(m.body_mass[self._obody]), **floor})
+
+    def _world_wrenches(self) -> np.ndarray:
+        """(n_w) the floor's forces on the robot at its world contacts (the controller's rows)."""
+        from bimanual.sim.mujoco_floor import contact_wrenches
+
+        return contact_wrenches(self.model, self.data, self.system, self._floor_geoms,
+                                self._floor_sites)
 
     # --- sensors, imperfections, events ----------------------------------------------------
     def ft_ideal(self) -> np.ndarray:
@@ -310,6 +360,9 @@ class MujocoPlant:
     def set_configuration(self, q: np.ndarray, T_o: np.ndarray) -> None:
         """Put the arms at q and the object at T_o (4, 4), kinematics only (for rendering)."""
         d = self.data
+        if self.floating:
+            self._base.set_q(d, q[:7])
+            q = q[7:]
         d.qpos[self._qadr] = q
         d.qpos[self._oq:self._oq + 3] = T_o[:3, 3]
         d.qpos[self._oq + 3:self._oq + 7] = quaternion_wxyz(T_o[:3, :3])
@@ -406,6 +459,9 @@ class MujocoPlant:
         """(M (nv_r, nv_r), h (nv_r)) of the arms at the current state, in the controller's joint
         order (without the object), to compare with Pinocchio's."""
         m, d = self.model, self.data
+        if self.floating:
+            raise InvalidArgumentError("mass_matrix_and_bias: a fixed base only (the free joint's "
+                                       "velocity is not Pinocchio's)")
         mujoco.mj_forward(m, d)
         M = np.zeros((m.nv, m.nv))
         mujoco.mj_fullM(m, d, M) if int(mujoco.__version__.split(".")[0]) >= 4 else mujoco.mj_fullM(m, M, d.M)

@@ -43,6 +43,7 @@ class Setup:
     urdf: Path | None = None  #: the robot's URDF (MuJoCo builds its model from it); None: built in
     q_locked: dict = field(default_factory=dict)  #: locked joint -> value [rad or m]
     object_size: tuple | None = None  #: box edge lengths, for drawing [m]
+    contact_radii: tuple = ()  #: per world contact: a wheel's radius (MuJoCo's sphere) [m]
     description: str = ""
 
     @property

@@ -11,7 +11,9 @@ configurations through the robot's own kinematics, so every plant is measured th
   ground to the edge of the support polygon (the convex hull of the contact points), positive
   inside;
 - ``world_force_prediction_rel_max``: max |f_hat - f| / max |f| of the world contacts' forces,
-  the controller's prediction against the plant's right after the torque update;
+  the controller's prediction against the plant's right after the torque update, and
+  ``world_force_prediction_rel_max_settled`` the same from ``SETTLE_S`` on (the MuJoCo plant's
+  first periods carry the transient of the robot released on its soft contacts);
 - ``contact_margin_min_n``: the controller's smallest margin of the contact conditions (normal
   force, friction, centre of pressure) over the run [N]; negative: a sole would pull, slide or tip.
 """
@@ -22,6 +24,7 @@ import numpy as np
 import pinocchio as pin
 
 from bimanual._core import ContactType
+from bimanual.sim.metrics import SETTLE_S
 from bimanual.systems import to_pinocchio
 
 
@@ -103,6 +106,10 @@ def standing_record(system, log) -> dict:
         scale = float(np.max(np.abs(plant))) if plant.size else 0.0
         out["world_force_prediction_rel_max"] = (float(np.max(np.abs(hat - plant)) / scale)
                                                  if scale > 0 else None)
+        late = np.asarray(log.t[:n]) >= SETTLE_S  # past the start's transient
+        if scale > 0 and np.any(late):
+            out["world_force_prediction_rel_max_settled"] = float(
+                np.max(np.abs(hat[late] - plant[late])) / scale)
     if "contact_margin" in ex:
         out["contact_margin_min_n"] = float(np.min(ex["contact_margin"][:n]))
     return out

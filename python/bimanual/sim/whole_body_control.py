@@ -1,7 +1,7 @@
 """The closed loop's whole-body controller: ``bimanual.WholeBodyController`` for a system with a
 contact list (a floating base standing on its contacts, more than two grasps).
 
-Level 2 holds the robot's centre of mass at its position at q0 (``[controller] com_task``) beside
+Level 2 holds the robot's centre of mass where it is at the first step (``[controller] com_task``) beside
 the object's pose; the posture pulls towards q0, base pose included. Each step records the
 controller's status, its predicted world-contact forces (``world_forces_hat``, the rows of
 ``constraint_forces`` after the grasps, in the plant's order) and the margin of the contact
@@ -34,11 +34,12 @@ class WholeBodyControl:
         self.ctrl = WholeBodyController(system, kp=c.kp, kd=c.kd, com_kp=c.com_kp,
                                         com_kd=c.com_kd, posture_kp=c.posture_kp,
                                         posture_kd=c.posture_kd, q_posture=np.asarray(setup.q0))
+        # The CoM is held where the robot stands at the first step (on the MuJoCo plant, after
+        # it settled on its contacts: bimanual.sim.mujoco_floor).
         self.com_des = None
+        self._robot = None
         if c.com_task and system.world_contacts and not setup.planar:
-            robot = to_pinocchio(system)
-            self.com_des = np.array(pin.centerOfMass(robot, robot.createData(),
-                                                     np.asarray(setup.q0)))
+            self._robot = to_pinocchio(system)
         self.k, self.planar = setup.k, setup.planar
         self.n_grasp_rows = system.constraint_dimension - sum(
             len(self.ctrl_rows(j)) for j in range(len(system.world_contacts)))
@@ -55,6 +56,8 @@ class WholeBodyControl:
     def step(self, s: PlantState, ref: tuple, _prev: PeriodRecord | None) -> np.ndarray:
         c = self.ctrl
         zero = np.zeros(3)
+        if self._robot is not None and self.com_des is None:
+            self.com_des = np.array(pin.centerOfMass(self._robot, self._robot.createData(), s.q))
         com = {} if self.com_des is None else dict(com_des=self.com_des, vcom_des=zero,
                                                    acom_des=zero)
         status = c.try_step(s.q, s.v, *ref, **com)

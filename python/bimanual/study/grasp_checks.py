@@ -51,7 +51,7 @@ def check_grasp(s: Scenario, doc: dict, src: Source) -> None:
                 raise src.error(("grasp", name), "has no effect with contact = 'rigid' (a weld "
                                 "has no pad, friction or release); set contact = 'surface' or "
                                 "remove it", also=(contact,))
-        for name in _SURFACE_MUJOCO_KEYS:
+        for name in () if s.robot.floating_base else _SURFACE_MUJOCO_KEYS:  # else: the floor's
             if present(doc, "plant", "mujoco", name) and _differs(getattr(m, name),
                                                                     MujocoPlantSettings, name):
                 raise src.error(("plant", "mujoco", name), "has no effect with [grasp] contact = "

@@ -341,7 +341,8 @@ def build(s: Scenario, short: bool = False, check_reach: bool = True):
     reference = SE3Quintic(np.array(poses), np.array([w.duration_s for w in s.trajectory.waypoints]))
     setup = Setup(system=system, q0=q0, reference=reference, T_o0=T_o0, urdf=urdf,
                   q_locked={j: r.q_locked.get(j, 0.0) for j in r.locked_joints},
-                  object_size=o.size, **common)
+                  object_size=o.size, contact_radii=tuple(c.radius for c in r.contacts),
+                  **common)
     if s.grasp.contact == "surface":  # the pads press two faces flat at q0
         from bimanual.sim.pads import PadPlacementError, pad_frames
 
