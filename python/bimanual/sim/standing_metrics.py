@@ -44,6 +44,10 @@ def contact_points(system) -> list[tuple[int, np.ndarray]]:
     return out
 
 
+def _cross2(a, b) -> float:
+    return float(a[0] * b[1] - a[1] * b[0])
+
+
 def _hull(points: np.ndarray) -> np.ndarray:
     """Convex hull (counter-clockwise) of 2-D points, Andrew's monotone chain."""
     pts = sorted(map(tuple, points))
@@ -53,7 +57,7 @@ def _hull(points: np.ndarray) -> np.ndarray:
     def half(seq):
         h = []
         for p in seq:
-            while len(h) >= 2 and np.cross(np.subtract(h[-1], h[-2]), np.subtract(p, h[-2])) <= 0:
+            while len(h) >= 2 and _cross2(np.subtract(h[-1], h[-2]), np.subtract(p, h[-2])) <= 0:
                 h.pop()
             h.append(p)
         return h[:-1]
