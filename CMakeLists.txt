@@ -61,6 +61,7 @@ set(BIMANUAL_SOURCES
   src/controller_limits.cpp
   src/controller.cpp
   src/whole_body.cpp
+  src/whole_body_limits.cpp
   src/time_delay_estimation.cpp
   src/object_identification.cpp
   src/wrench_monitor.cpp

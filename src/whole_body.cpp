@@ -1,5 +1,7 @@
 #include "bimanual/whole_body.hpp"
 
+#include "whole_body_limits.hpp"
+
 #include "bimanual/errors.hpp"
 #include "bimanual/validation.hpp"
 
@@ -106,6 +108,16 @@ WholeBodySettings completeSettings(const SystemModel& s, WholeBodySettings c) {
       throw InvalidArgument(std::string(name) + ": expected a finite number in [0, " +
                             detail::fmt(kInputBound) + "], got " + detail::fmt(gain));
   }
+  if (!(std::isfinite(c.min_normal_force) && c.min_normal_force >= 0 &&
+        c.min_normal_force <= kInputBound))
+    throw InvalidArgument("min_normal_force: expected a finite number >= 0 [N], got " +
+                          detail::fmt(c.min_normal_force));
+  if (c.tau_max.size() > 0) {
+    detail::checkVector(c.tau_max, nu, "tau_max", "number of actuators");
+    if ((c.tau_max.array() <= 0).any())
+      throw InvalidArgument("tau_max: expected bounds > 0, got min " +
+                            detail::fmt(c.tau_max.minCoeff()));
+  }
   for (const auto& [x, name] : {std::pair{c.rank_tolerance, "rank_tolerance"},
                                 std::pair{c.task_damping, "task_damping"},
                                 std::pair{c.closure_tolerance, "closure_tolerance"}}) {
@@ -124,6 +136,14 @@ WholeBodyController::WholeBodyController(const SystemModel& system,
       ws_(*system_) {
   ws_.inverse_dynamics.W_llt.compute(settings_.W_tau);
   ws_.tau0 = -settings_.b_tau;
+  gains_.Kp = settings_.Kp;
+  gains_.Kd = settings_.Kd;
+  if (settings_.contact_limits || settings_.tau_max.size() > 0) {
+    int rows = settings_.tau_max.size() > 0 ? system_->nu() : 0;
+    if (settings_.contact_limits)
+      for (const auto& c : system_->worldContacts()) rows += contactLimitRows(c.type);
+    limits_.reset(new Limits(system_->nv(), system_->constraintDimension(), system_->nu(), rows));
+  }
   const TaskSpace space = system_->taskSpace();
   int row = system_->k();
   for (const auto& g : system_->extraGrasps()) {
@@ -235,16 +255,14 @@ bool WholeBodyController::desiredAcceleration(const Eigen::Ref<const Eigen::Vect
   w.a1.noalias() = Q1 * w.closure;
 
   // Level 2: the object (eq. 21's a_o) and the centre of mass.
-  ObjectTaskGains gains;
-  gains.Kp = settings_.Kp;  // copies: the gains are small (k x k)
-  gains.Kd = settings_.Kd;
-  commandedObjectAcceleration(s, w.grasp, ref.object, gains, w.object);
-  const int t2 = ref.com_task ? k + 3 : k;
+  commandedObjectAcceleration(s, w.grasp, ref.object, gains_, w.object);
+  const bool com = ref.com_task && relax_ < 2;  // relaxed twice: without the CoM
+  const int t2 = com ? k + 3 : k;
   auto T2 = w.T2.topRows(t2);
   auto e2 = w.e2.head(t2);
   T2.topRows(k) = w.grasp_jacobian.J_ob;
   e2.head(k) = w.object.a_o - w.grasp_jacobian.Jdot_ob_v;
-  if (ref.com_task) {
+  if (com) {
     computeCenterOfMassTerms(s, w.robot, q, v, w.J_com, w.com, w.com_velocity, w.Jdot_com_v);
     const Eigen::Vector3d a_com = ref.com_acceleration +
                                   settings_.com_kd * (ref.com_velocity - w.com_velocity) +
@@ -256,9 +274,9 @@ bool WholeBodyController::desiredAcceleration(const Eigen::Ref<const Eigen::Vect
   auto T2Z = w.T2Z.topRows(t2);
   T2Z.noalias() = T2 * Z;
 
-  // Level 3: the posture, in the configuration space.
-  w.a_posture = -settings_.posture_kd * v;
-  if (settings_.posture_kp != 0.0) {
+  // Level 3: the posture, in the configuration space (none once relaxed).
+  w.a_posture = -(relax_ >= 1 ? 0.0 : settings_.posture_kd) * v;
+  if (settings_.posture_kp != 0.0 && relax_ == 0) {
     configurationDifference(s, q, settings_.q_posture, w.posture_error);
     w.a_posture += settings_.posture_kp * w.posture_error;
   }
@@ -312,8 +330,6 @@ bool WholeBodyController::desiredAcceleration(const Eigen::Ref<const Eigen::Vect
 
 bool WholeBodyController::torqueAndForces(const Eigen::Ref<const Eigen::VectorXd>& a) {
   const SystemModel& s = *system_;
-  const TaskSpace space = s.taskSpace();
-  const int k = s.k(), nc = s.constraintDimension();
   WholeBodyWorkspace& w = ws_;
   const Projector& p = w.projector;
   InverseDynamics& id = w.inverse_dynamics;
@@ -329,7 +345,16 @@ bool WholeBodyController::torqueAndForces(const Eigen::Ref<const Eigen::VectorXd
     return false;
   }
   computeTorque(p.P, w.dynamics.M_hat, w.dynamics.h_hat, a, w.tau0, id);
+  return forces(a);
+}
 
+bool WholeBodyController::forces(const Eigen::Ref<const Eigen::VectorXd>& a) {
+  const SystemModel& s = *system_;
+  const TaskSpace space = s.taskSpace();
+  const int k = s.k(), nc = s.constraintDimension();
+  WholeBodyWorkspace& w = ws_;
+  const Projector& p = w.projector;
+  InverseDynamics& id = w.inverse_dynamics;
   // Eq. (12) for all constraints: lambda_c = R_hat^-1 Q1^T (M_hat a + h_hat - S^T tau).
   w.residual = w.dynamics.h_hat;
   w.residual.noalias() += w.dynamics.M_hat * a;
@@ -449,19 +474,58 @@ Status WholeBodyController::tryStep(const Eigen::Ref<const Eigen::VectorXd>& q,
     }
   }
   if (!terms(q, v)) return fail();
+  relax_ = 0;
   if (!desiredAcceleration(q, v, ref)) return fail();
   if (!torqueAndForces(ws_.a_des)) return fail();
-  const double bound = settings_.closure_tolerance * (1.0 + ws_.Jdot_c_v.cwiseAbs().maxCoeff());
-  if (closure_residual_ > bound) {
-    r.status = Status::Singular;
-    r.check = Check::Closure;
-    r.what = "a_des";
-    r.value = closure_residual_;
-    r.bound = bound;
-    return fail();
-  }
+  if (!closureHolds()) return fail();
+  if (limitsEnabled() && !limitStage(q, v, ref)) return fail();
   contactConditions();
   return r.status;
+}
+
+bool WholeBodyController::closureHolds() {
+  const double bound = settings_.closure_tolerance * (1.0 + ws_.Jdot_c_v.cwiseAbs().maxCoeff());
+  if (closure_residual_ <= bound) return true;
+  report_.status = Status::Singular;
+  report_.check = Check::Closure;
+  report_.what = "a_des";
+  report_.value = closure_residual_;
+  report_.bound = bound;
+  return false;
+}
+
+bool WholeBodyController::limitStage(const Eigen::Ref<const Eigen::VectorXd>& q,
+                                     const Eigen::Ref<const Eigen::VectorXd>& v,
+                                     const WholeBodyReference& ref) {
+  // A met limit keeps a slack of 1e-9 relative to the forces and torques.
+  auto slack = [this] {
+    return 1e-9 * (1.0 + std::max(ws_.lambda_c.cwiseAbs().maxCoeff(),
+                                  ws_.inverse_dynamics.tau.cwiseAbs().maxCoeff()));
+  };
+  if (limitViolation() <= slack()) return true;  // the analytic optimum meets every limit
+  for (relax_ = 0; relax_ <= 2; ++relax_) {
+    if (relax_ > 0) {  // the tasks relaxed: the posture first, then the CoM
+      const Status before = report_.status;
+      if (!desiredAcceleration(q, v, ref) || !torqueAndForces(ws_.a_des) || !closureHolds())
+        return false;
+      report_.status = before;
+      if (limitViolation() <= slack()) {
+        report_.status = Status::Relaxed;
+        return true;
+      }
+    }
+    if (limitsQp()) {
+      if (!forces(ws_.a_des)) return false;
+      report_.status = relax_ > 0 ? Status::Relaxed : Status::Constrained;
+      return true;
+    }
+  }
+  report_.status = Status::Infeasible;
+  report_.check = Check::Limits;
+  report_.what = "world contact and torque limits";
+  report_.value = limitViolation();
+  report_.bound = slack();
+  return false;
 }
 
 const Eigen::VectorXd& WholeBodyController::step(const Eigen::Ref<const Eigen::VectorXd>& q,

@@ -64,6 +64,16 @@ struct WholeBodySettings {
   double task_damping = 1e-3;    ///< damping of a rank-deficient level 2 (> 0)
   /// Bound on |J_c a_des + Jdot_c v|_inf relative to 1 + |Jdot_c v|_inf (the closure check).
   double closure_tolerance = 1e-6;
+  /// Keep every surface and point world contact's force inside its friction pyramid (inscribed
+  /// in the Coulomb cone: |f_t1|, |f_t2| <= mu / sqrt(2) f_n), its normal force >=
+  /// min_normal_force and a surface contact's centre of pressure inside its sole. When the
+  /// analytic optimum breaks one (or a torque bound), the step solves the QP of the torque cost
+  /// over the nu - (nv - n_c) torques that realise a_des (status Constrained); when no such
+  /// torque exists it relaxes the tasks (status Relaxed): first without the posture, then without
+  /// the CoM; else status Infeasible.
+  bool contact_limits = false;
+  double min_normal_force = 0.0;  ///< [N] (>= 0), with contact_limits
+  Eigen::VectorXd tau_max;        ///< (nu) |tau_i| <= tau_max_i (> 0); empty = none
 };
 
 /// What a whole-body step tracks. The centre of mass is used when `com_task` is true.
@@ -181,8 +191,22 @@ class WholeBodyController {
                            const Eigen::Ref<const Eigen::VectorXd>& v,
                            const WholeBodyReference& reference);
   bool torqueAndForces(const Eigen::Ref<const Eigen::VectorXd>& a);
+  bool forces(const Eigen::Ref<const Eigen::VectorXd>& a);  // lambda_c, lambda_grasps of id.tau
   void contactConditions();
+  bool limitsEnabled() const;
+  double limitViolation();  // > 0: a contact condition or torque bound is broken
+  bool limitsQp();          // the torque QP of the limits; false: infeasible
+  bool closureHolds();      // |J_c a_des + Jdot_c v| within its bound (else the report says)
+  bool limitStage(const Eigen::Ref<const Eigen::VectorXd>& q,
+                  const Eigen::Ref<const Eigen::VectorXd>& v, const WholeBodyReference& reference);
   Status fail();
+  struct Limits;  // whole_body_limits.hpp
+  struct LimitsDelete {
+    void operator()(Limits* p) const;
+  };
+  std::unique_ptr<Limits, LimitsDelete> limits_;
+  ObjectTaskGains gains_;  // Kp, Kd of the object (filled once)
+  int relax_ = 0;          // 0: all tasks; 1: without the posture; 2: without posture and CoM
 
   std::shared_ptr<SystemModel> system_;
   WholeBodySettings settings_;

@@ -136,12 +136,13 @@ def _hands_ik(model, q, frames, targets, moving, iterations=3000):
 
 def talos_standing_system(mass: float = 2.0, width: float | None = None,
                           hand_height: float = 0.95, reach: float = 0.38,
-                          feet: ContactType = ContactType.SURFACE) -> SystemModel:
+                          feet: ContactType = ContactType.SURFACE,
+                          friction: float = 0.7) -> SystemModel:
     """TALOS standing (free flyer, n = 36: the fingers locked) with a box in both grippers.
 
     Grasps ``gripper_right_base_link`` (a) and ``gripper_left_base_link`` (b); world contacts the
     soles ``left_sole_link``, ``right_sole_link`` (`feet`: surface contacts with the soles of
-    TALOS_SOLE_HALF_LENGTHS, or rigid). The reference configuration is the SRDF's half-sitting
+    TALOS_SOLE_HALF_LENGTHS, or rigid; Coulomb `friction`). The reference configuration is the SRDF's half-sitting
     posture with the arms moved (least squares on the arm joints) so that the grippers are `reach`
     m ahead of the base at `hand_height` m, 0.17 m to either side; the box (0.25 m deep, 0.2 m
     high, as wide as the hands are apart unless `width` says) has its CoM midway between them,
@@ -172,7 +173,7 @@ def talos_standing_system(mass: float = 2.0, width: float | None = None,
                             TaskSpace.SPATIAL, obj)
     hx, hy = TALOS_SOLE_HALF_LENGTHS
     for sole in ("left_sole_link", "right_sole_link"):
-        system.add_world_contact(sole, feet, 0.7, hx, hy)
+        system.add_world_contact(sole, feet, friction, hx, hy)
     S = np.zeros((model.nv - 6, model.nv))
     S[:, 6:] = np.eye(model.nv - 6)
     system.actuation = S

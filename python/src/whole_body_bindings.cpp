@@ -83,7 +83,8 @@ void bindWholeBody(nb::module_& m) {
              std::optional<ArrayLike> b_tau, ArrayLike kp, ArrayLike kd, ArrayLike com_kp,
              ArrayLike com_kd, ArrayLike posture_kp, ArrayLike posture_kd,
              std::optional<ArrayLike> q_posture, ArrayLike rank_tolerance,
-             ArrayLike task_damping, ArrayLike closure_tolerance) {
+             ArrayLike task_damping, ArrayLike closure_tolerance, bool contact_limits,
+             ArrayLike min_normal_force, std::optional<ArrayLike> torque_limits) {
             const SystemModel& s =
                 objectArg<SystemModel>(system_in, "system", "a bimanual.SystemModel");
             WholeBodySettings c;
@@ -99,12 +100,25 @@ void bindWholeBody(nb::module_& m) {
             c.rank_tolerance = numberArg(rank_tolerance, "rank_tolerance");
             c.task_damping = numberArg(task_damping, "task_damping");
             c.closure_tolerance = numberArg(closure_tolerance, "closure_tolerance");
+            c.contact_limits = contact_limits;
+            c.min_normal_force = numberArg(min_normal_force, "min_normal_force");
+            if (torque_limits) {
+              double x = 0;
+              if (scalarArg(*torque_limits, x))
+                c.tau_max = Vec::Constant(s.nu(), x);
+              else
+                c.tau_max = vectorArg(*torque_limits, "torque_limits", s.nu());
+            }
             new (self) WholeBodyController(s, c);
           },
           "system"_a.none(), "W_tau"_a = nb::none(), "b_tau"_a = nb::none(), "kp"_a = 100.0,
           "kd"_a = 20.0, "com_kp"_a = 100.0, "com_kd"_a = 20.0, "posture_kp"_a = 25.0,
           "posture_kd"_a = 10.0, "q_posture"_a = nb::none(), "rank_tolerance"_a = 1e-9,
-          "task_damping"_a = 1e-3, "closure_tolerance"_a = 1e-6)
+          "task_damping"_a = 1e-3, "closure_tolerance"_a = 1e-6, "contact_limits"_a = false,
+          "min_normal_force"_a = 0.0, "torque_limits"_a = nb::none(),
+          "contact_limits: keep the world contacts' forces in their friction pyramids and soles "
+          "(a QP over the free torques when the analytic optimum breaks one); torque_limits: "
+          "|tau_i| <= bound (a number or one per actuator).")
       .def(
           "try_step",
           [](WholeBodyController& c, ArrayLike q, ArrayLike v, ArrayLike pose, ArrayLike v_des,

@@ -121,7 +121,7 @@ def test_simulate_command_writes_the_standing_metrics(tmp_path):
     (["robot.contacts=[]"], "[robot] contacts", "at least one"),
     (["robot.floating_base=false"], "[robot] contacts", "has no effect without floating_base"),
     (["controller.type=model_free"], "[controller] type", "full_model"),
-    (["controller.torque_limits=urdf"], "[controller] torque_limits", "not yet"),
+    (["controller.cost=contact_force"], "[controller] cost", "not yet"),
     (["robot.contacts=[{frame = 'nope'}]"], "[robot.contacts[0]] frame", "unknown frame 'nope'"),
     (["robot.contacts=[{frame = 'left_sole_link', type = 'point', half_lengths = [0.1, 0.1]}]"],
      "half_lengths", "has no effect with type = 'point'"),

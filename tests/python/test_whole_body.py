@@ -320,3 +320,98 @@ def test_step_input_errors(talos):
         fixed = talos_standing_system()
         fixed.actuation = np.eye(talos.nv)[30:]  # 6 actuators for 18 free directions
         WholeBodyController(fixed)
+
+
+# --- the contact limits ---------------------------------------------------------------------------
+def friction_rows(system, ctrl):
+    """(rows, n_c) G with G lambda_c <= 0 for the pyramids (mu / sqrt 2), normal forces and soles
+    of the world contacts (written here from the limits' definition, not the core's rows)."""
+    rows = []
+    robot = to_pinocchio(system)
+    data = robot.createData()
+    pin.framesForwardKinematics(robot, data, system.reference_configuration)
+    nc = system.constraint_dimension
+    for j, c in enumerate(system.world_contacts):
+        R = data.oMf[robot.getFrameId(c["frame"])].rotation
+        off = ctrl.contact_offset(j)
+        mu = c["friction"] / np.sqrt(2.0)
+        ex, ey, ez = R[:, 0], R[:, 1], R[:, 2]
+        def row(f, m=np.zeros(3)):
+            g = np.zeros(nc)
+            g[off:off + 3] = f
+            if c["type"] == ContactType.SURFACE:
+                g[off + 3:off + 6] = m
+            rows.append(g)
+        row(-ez)
+        for e in (ex, ey):
+            row(e - mu * ez)
+            row(-e - mu * ez)
+        if c["type"] == ContactType.SURFACE:
+            for e, h in ((ey, c["half_length_x"]), (ex, c["half_length_y"])):
+                row(-h * ez, e)
+                row(-h * ez, -e)
+    return np.array(rows)
+
+
+def test_contact_limits_bind_the_torque_qp():
+    """Low friction: the analytic optimum's lateral sole forces break the pyramids; the step keeps
+    a_des, moves the internal forces into the pyramids (status CONSTRAINED), and its torque is
+    the optimum of the same QP solved by ProxSuite over (tau, lambda)."""
+    proxsuite = pytest.importorskip("proxsuite")
+    system = talos_standing_system(friction=0.01)
+    q = system.reference_configuration
+    T_o = hold_reference(system, q)
+    free = WholeBodyController(system)
+    assert free.try_step(q, np.zeros(system.nv), T_o, np.zeros(6), np.zeros(6)) == Status.OK
+    assert free.contact_margin["margin"] < 0  # the analytic forces slide
+    ctrl = WholeBodyController(system, contact_limits=True)
+    status = ctrl.try_step(q, np.zeros(system.nv), T_o, np.zeros(6), np.zeros(6))
+    assert status == Status.CONSTRAINED, ctrl.last_report
+    assert np.allclose(ctrl.a_des, free.a_des, atol=1e-12)
+    G = friction_rows(system, ctrl)
+    lam = ctrl.constraint_forces
+    assert np.max(G @ lam) <= 1e-6 * np.max(np.abs(lam))
+    S, J, M, h = np.asarray(system.actuation), ctrl.J_c, ctrl.M_hat, ctrl.h_hat
+    b = M @ ctrl.a_des + h
+    assert np.max(np.abs(S.T @ ctrl.tau + J.T @ lam - b)) <= 1e-9 * np.max(np.abs(b))
+    nu, nc = S.shape[0], J.shape[0]
+    H = np.zeros((nu + nc, nu + nc))
+    H[:nu, :nu] = np.eye(nu)
+    qp = proxsuite.proxqp.dense.QP(nu + nc, system.nv, G.shape[0])
+    qp.settings.eps_abs = 1e-10
+    qp.init(H, np.zeros(nu + nc), np.hstack([S.T, J.T]), b,
+            np.hstack([np.zeros((G.shape[0], nu)), G]), None, np.zeros(G.shape[0]))
+    qp.solve()
+    tau_ref = qp.results.x[:nu]
+    assert np.max(np.abs(ctrl.tau - tau_ref)) <= 1e-5 * (1 + np.max(np.abs(tau_ref)))
+    assert ctrl.tau @ ctrl.tau >= free.tau @ free.tau - 1e-9
+
+
+def test_torque_bounds_and_infeasible_limits():
+    system = talos_standing_system()
+    q = system.reference_configuration
+    T_o = hold_reference(system, q)
+    free = WholeBodyController(system)
+    free.try_step(q, np.zeros(system.nv), T_o, np.zeros(6), np.zeros(6))
+    # Half the left hip's pitch torque: the weight moves to the right leg (the feet's internal
+    # forces are free), a_des unchanged.
+    j = list(system.joint_names[1:]).index("leg_left_3_joint")
+    bound = np.abs(free.tau) + 10.0
+    bound[j] = 0.5 * abs(free.tau[j])
+    ctrl = WholeBodyController(system, torque_limits=bound)
+    status = ctrl.try_step(q, np.zeros(system.nv), T_o, np.zeros(6), np.zeros(6))
+    assert status == Status.CONSTRAINED, ctrl.last_report
+    assert np.all(np.abs(ctrl.tau) <= bound * (1 + 1e-9))
+    assert abs(ctrl.tau[j]) == pytest.approx(bound[j], rel=1e-9)  # the bound binds
+    assert np.allclose(ctrl.a_des, free.a_des, atol=1e-12)
+    assert ctrl.contact_force(1)[2] > free.contact_force(1)[2]  # the right sole carries more
+    # Far too little friction to accelerate the box sideways with the CoM held: no torque, no
+    # relaxation meets the limits.
+    slippery = talos_standing_system(friction=1e-4)
+    ctrl = WholeBodyController(slippery, contact_limits=True)
+    com = np.array(pin.centerOfMass(to_pinocchio(slippery), to_pinocchio(slippery).createData(), q))
+    status = ctrl.try_step(q, np.zeros(slippery.nv), T_o, np.zeros(6), [0, 5.0, 0, 0, 0, 0],
+                           com_des=com + [0, 0.05, 0])
+    assert status == Status.INFEASIBLE
+    assert ctrl.last_report.check == bimanual.Check.LIMITS
+    assert np.all(np.isnan(ctrl.tau))

@@ -98,6 +98,10 @@ class ControllerSettings:
                              "initial position, in priority with the object (full model)")
     com_kp: float = setting(100.0, "1/s^2", "floating base: centre-of-mass PD, stiffness")
     com_kd: float = setting(20.0, "1/s", "floating base: centre-of-mass PD, damping")
+    contact_limits: bool = setting(True, "", "world contacts: keep each sole's or wheel's force "
+                                   "in its friction pyramid (and a sole's centre of pressure "
+                                   "inside it), by a QP over the free torques when the analytic "
+                                   "optimum breaks one")
     model_free: ModelFreeSettings = setting(ModelFreeSettings(), "", "used when type = model_free")
 
 

@@ -6,6 +6,9 @@ the object's pose; the posture pulls towards q0, base pose included. Each step r
 controller's status, its predicted world-contact forces (``world_forces_hat``, the rows of
 ``constraint_forces`` after the grasps, in the plant's order) and the margin of the contact
 conditions (``contact_margin`` [N]: negative when a sole would have to pull, slide or tip).
+With ``[controller] contact_limits`` (the default) the controller keeps those conditions by a QP
+over the torques that realise the same accelerations (status ``constrained``), or relaxes the
+posture and then the CoM task (``relaxed``); ``torque_limits`` bound the joint torques.
 """
 
 from __future__ import annotations
@@ -31,9 +34,15 @@ class WholeBodyControl:
                                        "than two grasps takes the full-model whole-body "
                                        f"controller; expected 'full_model', got {c.type!r}")
         system = setup.system
+        from bimanual.sim.run import controller_torque_limits
+
+        self.effort, limits = controller_torque_limits(setup)
         self.ctrl = WholeBodyController(system, kp=c.kp, kd=c.kd, com_kp=c.com_kp,
                                         com_kd=c.com_kd, posture_kp=c.posture_kp,
-                                        posture_kd=c.posture_kd, q_posture=np.asarray(setup.q0))
+                                        posture_kd=c.posture_kd, q_posture=np.asarray(setup.q0),
+                                        contact_limits=bool(c.contact_limits and
+                                                            system.world_contacts),
+                                        torque_limits=limits)
         # The CoM is held where the robot stands at the first step (on the MuJoCo plant, after
         # it settled on its contacts: bimanual.sim.mujoco_floor).
         self.com_des = None
@@ -61,6 +70,10 @@ class WholeBodyControl:
         com = {} if self.com_des is None else dict(com_des=self.com_des, vcom_des=zero,
                                                    acom_des=zero)
         status = c.try_step(s.q, s.v, *ref, **com)
+        if status == Status.INFEASIBLE:  # no torque within the limits: stop, say where
+            self.stop_reason = f"infeasible: {c.last_report.describe()}"
+            self.extras = {"whole_body_status": "infeasible"}
+            return np.zeros(c.system.nu)
         if status not in SUCCEEDED:
             c.step(s.q, s.v, *ref, **com)  # raises the failed check's exception
         tau = np.array(c.tau)
@@ -69,6 +82,8 @@ class WholeBodyControl:
         self.extras = {"whole_body_status": status.name.lower(),
                        "world_forces_hat": forces[self.n_grasp_rows:],
                        "contact_margin": float(margin["margin"])}
+        if self.effort is not None:  # the commanded torque against the robot's limits
+            self.extras["torque_ratio"] = float(np.max(np.abs(tau) / self.effort))
         self.lambda_hat = np.array(c.grasp_forces)[:, :2].T.copy()  # (2, k): hands a, b
         self.lambda_m = self.lambda_s = None  # split by the loop with the plant's grasp matrix
         T_des = planar_pose(ref[0]) if self.planar else ref[0]

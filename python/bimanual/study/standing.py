@@ -44,11 +44,9 @@ def check_contacts(s, doc: dict, src) -> None:
     if c.type != "full_model":
         raise src.error(("controller", "type"), "a floating base takes the full-model "
                       "whole-body controller; expected 'full_model'")
-    for name, default in (("cost", "torque"), ("torque_limits", "none")):
-        if getattr(c, name) != default:
-            raise src.error(("controller", name), f"not yet with a floating base (the "
-                          f"whole-body controller minimises the torque, without limits); "
-                          f"expected {default!r}")
+    if c.cost != "torque":
+        raise src.error(("controller", "cost"), "not yet with a floating base (the whole-body "
+                        "controller minimises the torque); expected 'torque'")
     if c.squeeze_des:
         raise src.error(("controller", "squeeze_des"), "not yet with a floating base; remove it")
     if s.grasp.contact != "rigid":
