@@ -177,7 +177,9 @@ int SystemModel::constraintDimension() const {
 }
 
 bool SystemModel::hasFloatingBase() const {
-  return robot_->njoints > 1 && robot_->joints[1].shortname() == "JointModelFreeFlyer";
+  // By the joint's type, not its shortname(): a step asks, and a std::string allocates.
+  return robot_->njoints > 1 &&
+         boost::get<pinocchio::JointModelFreeFlyer>(&robot_->joints[1].toVariant()) != nullptr;
 }
 
 std::pair<Eigen::Matrix4d, Eigen::Matrix4d> SystemModel::handPoses(const Eigen::VectorXd& q) const {

@@ -57,6 +57,7 @@ WholeBodyWorkspace::WholeBodyWorkspace(const SystemModel& s)
   e2.setConstant(t2, kNaN);
   T2Z.setConstant(t2, r, kNaN);
   qr2 = Eigen::HouseholderQR<Eigen::MatrixXd>(r, t2);
+  qr2_object = Eigen::HouseholderQR<Eigen::MatrixXd>(r, s.k());
   Q2.setConstant(r, r, kNaN);
   hh2.setZero(r);
   gram2.setConstant(t2, t2, kNaN);
@@ -118,11 +119,15 @@ WholeBodySettings completeSettings(const SystemModel& s, WholeBodySettings c) {
       throw InvalidArgument("tau_max: expected bounds > 0, got min " +
                             detail::fmt(c.tau_max.minCoeff()));
   }
-  for (const auto& [x, name] : {std::pair{c.rank_tolerance, "rank_tolerance"},
-                                std::pair{c.task_damping, "task_damping"},
+  if (!(std::isfinite(c.rank_tolerance) && c.rank_tolerance > 0 && c.rank_tolerance < 1))
+    throw InvalidArgument("rank_tolerance: expected a number in (0, 1), got " +
+                          detail::fmt(c.rank_tolerance));
+  // Below 1e-12 a tolerance is rounding: the closure residual of an exact step is ~1e-15 times
+  // the terms' scale, and a damping that small leaves a rank-deficient level unregularised.
+  for (const auto& [x, name] : {std::pair{c.task_damping, "task_damping"},
                                 std::pair{c.closure_tolerance, "closure_tolerance"}}) {
-    if (!(std::isfinite(x) && x > 0 && x < 1))
-      throw InvalidArgument(std::string(name) + ": expected a number in (0, 1), got " +
+    if (!(std::isfinite(x) && x >= 1e-12 && x < 1))
+      throw InvalidArgument(std::string(name) + ": expected a number in [1e-12, 1), got " +
                             detail::fmt(x));
   }
   return c;
@@ -285,16 +290,19 @@ bool WholeBodyController::desiredAcceleration(const Eigen::Ref<const Eigen::Vect
   // (T2 Z)^T = Q2 [R2; 0]: rank by the diagonal of R2, as for J_c.
   int rank2 = 0;
   double dmin = 0, dmax = 0;
+  // One QR per size of level 2 (with and without the CoM), so that switching allocates nothing.
+  Eigen::HouseholderQR<Eigen::MatrixXd>& qr2 =
+      t2 == w.qr2.matrixQR().cols() ? w.qr2 : w.qr2_object;
   if (r >= t2) {
-    w.qr2.compute(T2Z.transpose());
-    rank2 = qrDiagonalRank(w.qr2.matrixQR(), settings_.rank_tolerance, dmin, dmax);
+    qr2.compute(T2Z.transpose());
+    rank2 = qrDiagonalRank(qr2.matrixQR(), settings_.rank_tolerance, dmin, dmax);
   }
   if (rank2 == t2) {
     // Exact: y2 = Q2_1 R2^-T e2, and the posture in the null space Q2_2.
-    w.qr2.householderQ().evalTo(w.Q2, w.hh2);
+    qr2.householderQ().evalTo(w.Q2, w.hh2);
     auto w2 = w.w2.head(t2);
     w2 = e2;
-    w.qr2.matrixQR().topLeftCorner(t2, t2).triangularView<Eigen::Upper>().transpose().solveInPlace(
+    qr2.matrixQR().topLeftCorner(t2, t2).triangularView<Eigen::Upper>().transpose().solveInPlace(
         w2);
     w.y.noalias() = w.Q2.leftCols(t2) * w2;
     const auto N2 = w.Q2.rightCols(r - t2);
@@ -318,8 +326,8 @@ bool WholeBodyController::desiredAcceleration(const Eigen::Ref<const Eigen::Vect
     auto w2 = w.w2.head(t2);
     w2 = e2;
     w2.noalias() -= T2Z * w.yp;
-    const Eigen::LLT<Eigen::MatrixXd> llt(gram);  // the relaxed path alone allocates
-    w2 = llt.solve(w2);
+    Eigen::LLT<Eigen::Ref<Eigen::MatrixXd>> llt(gram);  // in place: no allocation
+    llt.solveInPlace(w2);
     w.y = w.yp;
     w.y.noalias() += T2Z.transpose() * w2;
   }
@@ -485,10 +493,11 @@ Status WholeBodyController::tryStep(const Eigen::Ref<const Eigen::VectorXd>& q,
 
 bool WholeBodyController::closureHolds() {
   const double bound = settings_.closure_tolerance * (1.0 + ws_.Jdot_c_v.cwiseAbs().maxCoeff());
-  if (closure_residual_ <= bound) return true;
-  report_.status = Status::Singular;
-  report_.check = Check::Closure;
-  report_.what = "a_des";
+  if (closure_residual_ <= bound) return true;  // false for NaN
+  const bool finite = std::isfinite(closure_residual_) && std::isfinite(bound);
+  report_.status = finite ? Status::Singular : Status::NonFinite;
+  report_.check = finite ? Check::Closure : Check::NonFiniteResult;
+  report_.what = finite ? "a_des (J_c a_des + Jdot_c v = 0)" : "a_des";
   report_.value = closure_residual_;
   report_.bound = bound;
   return false;

@@ -30,8 +30,10 @@
 ///
 /// Contact conditions. Surface contacts (feet) need f_n >= 0, |f_t| <= mu f_n and the centre of
 /// pressure inside the sole; point contacts f_n >= 0 and |f_t| <= mu f_n. The step reports the
-/// worst margin over all contacts (contactMargin) and which contact and condition it is; the
-/// forces are the torque optimum and are not bent to satisfy them.
+/// worst margin over all contacts (contactMargin) and which contact and condition it is. Without
+/// WholeBodySettings::contact_limits the forces are the torque optimum and are not bent to
+/// satisfy them; with it, a QP over the torques that realise the same a_des keeps them (and the
+/// torque bounds), and when none does the posture, then the CoM task, give way (settings).
 
 #include "bimanual/combined_dynamics.hpp"
 #include "bimanual/grasp_jacobian.hpp"
@@ -61,8 +63,9 @@ struct WholeBodySettings {
   double posture_kp = 25.0, posture_kd = 10.0;  ///< level-3 gains [1/s^2], [1/s] (>= 0)
   Eigen::VectorXd q_posture;  ///< (nq) posture reference; empty = the reference configuration
   double rank_tolerance = 1e-9;  ///< relative threshold of the rank tests (qrDiagonalRank)
-  double task_damping = 1e-3;    ///< damping of a rank-deficient level 2 (> 0)
-  /// Bound on |J_c a_des + Jdot_c v|_inf relative to 1 + |Jdot_c v|_inf (the closure check).
+  double task_damping = 1e-3;    ///< damping of a rank-deficient level 2, in [1e-12, 1)
+  /// Bound on |J_c a_des + Jdot_c v|_inf relative to 1 + |Jdot_c v|_inf (the closure check), in
+  /// [1e-12, 1).
   double closure_tolerance = 1e-6;
   /// Keep every surface and point world contact's force inside its friction pyramid (inscribed
   /// in the Coulomb cone: |f_t1|, |f_t2| <= mu / sqrt(2) f_n), its normal force >=
@@ -121,6 +124,7 @@ struct WholeBodyWorkspace {
   Eigen::VectorXd e2;        ///< (k + 3) level-2 right-hand side minus T2 a1
   Eigen::MatrixXd T2Z;       ///< (k + 3, nv - n_c) level 2 in the null space of level 1
   Eigen::HouseholderQR<Eigen::MatrixXd> qr2;  ///< of (T2 Z)^T
+  Eigen::HouseholderQR<Eigen::MatrixXd> qr2_object;  ///< of (J_ob Z)^T: level 2 without the CoM
   Eigen::MatrixXd Q2;        ///< (nv - n_c, nv - n_c)
   Eigen::VectorXd hh2;       ///< householder workspace
   Eigen::MatrixXd gram2;     ///< (k + 3, k + 3) damped Gram matrix of a relaxed level 2

@@ -77,13 +77,21 @@ bimanual_add_test(test_validation)          # physical validity, corrupted archi
 bimanual_add_test(test_status)              # tryStep: status, report, monotone rank test
 bimanual_add_test(test_structured_route)    # the k x k route against the paper's route
 bimanual_add_test(test_wrench_monitor)      # chi-square, wrench fusion, fault/collision monitor
+# N grasps, world contacts, floating base: against a forward dynamics written in the test, the
+# dense KKT optimum and the two-grasp Controller; it counts heap allocations (linked below) and
+# parses TALOS on a free flyer itself (Pinocchio's URDF parser).
+bimanual_add_test(test_whole_body)
+target_link_libraries(test_whole_body PRIVATE pinocchio::pinocchio_parsers)
+target_compile_definitions(test_whole_body PRIVATE
+  BIMANUAL_TEST_TALOS_URDF="${_bimanual_talos_urdf}")
 
 # The pieces of the limits. Each counts heap allocations too, so each links the allocation
 # counter (which replaces malloc & co. in its executable).
 bimanual_add_test(test_small_qp)            # KKT of SmallQp, infeasibility, residual check
 bimanual_add_test(test_contact_limits)      # surface-contact rows = the corner-force wrenches
 bimanual_add_test(test_object_identification)  # regressor, RLS, consistency, setObject
-foreach(_bimanual_counted test_small_qp test_contact_limits test_object_identification)
+foreach(_bimanual_counted test_small_qp test_contact_limits test_object_identification
+                          test_whole_body)
   target_sources(${_bimanual_counted} PRIVATE alloc_counter.cpp)
   target_compile_options(${_bimanual_counted} PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-fno-builtin>)
 endforeach()
