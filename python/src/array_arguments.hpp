@@ -13,6 +13,7 @@
 // numpy.asarray (a few microseconds) once per call.
 
 #include <bimanual/errors.hpp>
+#include <bimanual/status.hpp>
 
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
@@ -233,6 +234,92 @@ inline double numberArg(ArrayLike x, const char* name) {
     throw ArgumentTypeError(std::string(name) + ": expected a real number, got " +
                           describeObject(x.object));
   return out;
+}
+
+/// An optional array given explicitly must not be empty: None (not an empty array) asks for the
+/// default, so an empty array is a mistake, not a request.
+inline void checkGiven(Eigen::Index size, const char* name, const std::string& expected) {
+  if (size == 0)
+    throw InvalidArgument(std::string(name) + ": expected " + expected +
+                          ", got an empty array (pass None for the default)");
+}
+
+/// A gain given as a number (Python or numpy scalar: times identity) or a k x k matrix.
+inline Eigen::MatrixXd gainMatrix(ArrayLike value, int k, const char* name) {
+  namespace nb = nanobind;
+  double number = 0.0;
+  const std::string expected = std::string(name) + ": expected a number or a " +
+                               std::to_string(k) + "x" + std::to_string(k) + " matrix";
+  if (scalarArg(value, number)) return number * Eigen::MatrixXd::Identity(k, k);
+  if (value.object.is_none() || nb::isinstance<nb::str>(value.object))
+    throw ArgumentTypeError(expected + ", got " + describeObject(value.object));
+  // The matrix's own message, with this argument's expectation.
+  auto reword = [&](const InvalidArgument& e) {
+    const std::string what = e.what();
+    const auto got = what.find(", got ");
+    return expected + (got == std::string::npos ? ": " + what : what.substr(got));
+  };
+  try {
+    Eigen::MatrixXd K = matrixArg(value, name, k, k);
+    checkGiven(K.size(), name, "a number or a " + std::to_string(k) + "x" + std::to_string(k) +
+                                   " matrix");
+    return K;
+  } catch (const ArgumentTypeError& e) {
+    throw ArgumentTypeError(reword(e));
+  } catch (const InvalidArgument& e) {
+    throw InvalidArgument(reword(e));
+  }
+}
+
+/// Torque limits given as a number (|tau_i| <= x), a vector of shape (n,) (|tau_i| <= x_i) or an
+/// array of shape (2, n) (lower; upper); inf: no bound. Errors name torque_limits.
+inline void torqueLimitsArg(ArrayLike x_in, int n, Eigen::VectorXd& tau_min,
+                            Eigen::VectorXd& tau_max) {
+  namespace nb = nanobind;
+  double x = 0;
+  if (scalarArg(x_in, x)) {
+    tau_max = Eigen::VectorXd::Constant(n, x);
+    tau_min = -tau_max;
+  } else {
+    const nb::object a = nb::module_::import_("numpy").attr("asarray")(x_in.object);
+    if (nb::cast<int>(a.attr("ndim")) == 2) {
+      const Eigen::MatrixXd L = matrixArg(x_in, "torque_limits", 2, n);
+      if (L.rows() != 2 || L.cols() != n)
+        throw InvalidArgument("torque_limits: expected a number, a vector of shape (" +
+                              std::to_string(n) + ",) or an array of shape (2, " +
+                              std::to_string(n) + ") (lower; upper), got shape (" +
+                              std::to_string(L.rows()) + ", " +
+                              std::to_string(L.cols()) + ")");
+      tau_min = L.row(0).transpose();
+      tau_max = L.row(1).transpose();
+    } else {
+      tau_max = vectorArg(x_in, "torque_limits", n);
+      tau_min = -tau_max;
+    }
+  }
+  for (const Eigen::VectorXd* x : {&tau_max, &tau_min}) {
+    if (x->size() != n)
+      throw InvalidArgument("torque_limits: expected a number, a vector of shape (" +
+                            std::to_string(n) + ",) or an array of shape (2, " +
+                            std::to_string(n) + ") (lower; upper), got " +
+                            std::to_string(x->size()) + " bounds");
+    for (Eigen::Index i = 0; i < n; ++i) {
+      const double xi = (*x)[i];
+      if (std::isnan(xi))
+        throw InvalidArgument("torque_limits: expected numbers (inf: no bound), got "
+                              "NaN at index " + std::to_string(i));
+      if (std::isfinite(xi) && std::abs(xi) > bimanual::kInputBound)
+        throw InvalidArgument("torque_limits: expected |x| <= " +
+                              bimanual::detail::fmt(bimanual::kInputBound) + " or inf (no bound), got " +
+                              bimanual::detail::fmt(xi) + " at index " + std::to_string(i));
+    }
+  }
+  for (Eigen::Index i = 0; i < n; ++i)
+    if (tau_max[i] < tau_min[i])
+      throw InvalidArgument(
+          "torque_limits: expected bounds >= 0 (|tau_i| <= bound_i) or lower <= "
+          "upper, got " + bimanual::detail::fmt(tau_min[i]) + " > " +
+          bimanual::detail::fmt(tau_max[i]) + " at index " + std::to_string(i));
 }
 
 /// An integer argument in [lo, hi] (Python or numpy integer); floats, strings and integers out

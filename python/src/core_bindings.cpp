@@ -28,6 +28,9 @@ void bindMonitor(nb::module_& m);  // monitor_bindings.cpp
 void bindWholeBody(nb::module_& m);  // whole_body_bindings.cpp
 using namespace bimanual;
 using bimanual::python::ArrayLike;
+using bimanual::python::checkGiven;
+using bimanual::python::gainMatrix;
+using bimanual::python::torqueLimitsArg;
 using bimanual::python::enumArg;
 using bimanual::python::intArg;
 using bimanual::python::numberArg;
@@ -77,41 +80,6 @@ const SystemModel& systemArg(nb::handle x, const char* name) {
 }
 TaskSpace taskSpaceArg(nb::handle x) {
   return enumArg<TaskSpace>(x, "task_space", kTaskSpaceWhat);
-}
-
-/// An optional array given explicitly must not be empty: None (not an empty array) asks for the
-/// default, so an empty array is a mistake, not a request.
-void checkGiven(Eigen::Index size, const char* name, const std::string& expected) {
-  if (size == 0)
-    throw InvalidArgument(std::string(name) + ": expected " + expected +
-                          ", got an empty array (pass None for the default)");
-}
-
-/// A gain given as a number (Python or numpy scalar: times identity) or a k x k matrix.
-Mat gainMatrix(ArrayLike value, int k, const char* name) {
-  double number = 0.0;
-  const std::string expected = std::string(name) + ": expected a number or a " +
-                               std::to_string(k) + "x" + std::to_string(k) + " matrix";
-  if (scalarArg(value, number)) return number * Mat::Identity(k, k);
-  if (value.object.is_none() || nb::isinstance<nb::str>(value.object))
-    throw bimanual::python::ArgumentTypeError(expected + ", got " +
-                                              bimanual::python::describeObject(value.object));
-  // The matrix's own message, with this argument's expectation.
-  auto reword = [&](const InvalidArgument& e) {
-    const std::string what = e.what();
-    const auto got = what.find(", got ");
-    return expected + (got == std::string::npos ? ": " + what : what.substr(got));
-  };
-  try {
-    Mat K = matrixArg(value, name, k, k);
-    checkGiven(K.size(), name, "a number or a " + std::to_string(k) + "x" + std::to_string(k) +
-                                   " matrix");
-    return K;
-  } catch (const bimanual::python::ArgumentTypeError& e) {
-    throw bimanual::python::ArgumentTypeError(reword(e));
-  } catch (const InvalidArgument& e) {
-    throw InvalidArgument(reword(e));
-  }
 }
 
 ObjectReference planarReference(ArrayLike z_in, ArrayLike v_in, ArrayLike vdot_in) {
@@ -582,8 +550,7 @@ NB_MODULE(_core, m) {
       .def(
           "add_grasp",
           [](SystemModel& s, nb::handle frame, ArrayLike placement, nb::handle type) {
-            const Mat T = matrixArg(placement, "placement", 4, 4,
-                                    "a 4x4 placement in the object frame of shape (4, 4)");
+            const Eigen::Matrix4d T = fixedMatrixArg<4>(placement, "placement");
             s.addGrasp(stringArg(frame, "frame"), T,
                        enumArg<ContactType>(type, "type", kContactTypeWhat));
           },
@@ -855,54 +822,8 @@ NB_MODULE(_core, m) {
               checkGiven(s.squeeze_des.size(), "squeeze_des",
                          "a number or a vector of 1 to k numbers");
             }
-            if (torque_limits) {
-              const int n = system.nu();
-              double x = 0;
-              if (scalarArg(*torque_limits, x)) {
-                s.limits.tau_max = Vec::Constant(n, x);
-                s.limits.tau_min = -s.limits.tau_max;
-              } else {
-                const nb::object a = nb::module_::import_("numpy").attr("asarray")(
-                    torque_limits->object);
-                if (nb::cast<int>(a.attr("ndim")) == 2) {
-                  const Eigen::MatrixXd L = matrixArg(*torque_limits, "torque_limits", 2, n);
-                  if (L.rows() != 2 || L.cols() != n)
-                    throw InvalidArgument("torque_limits: expected a number, a vector of shape (" +
-                                          std::to_string(n) + ",) or an array of shape (2, " +
-                                          std::to_string(n) + ") (lower; upper), got shape (" +
-                                          std::to_string(L.rows()) + ", " +
-                                          std::to_string(L.cols()) + ")");
-                  s.limits.tau_min = L.row(0).transpose();
-                  s.limits.tau_max = L.row(1).transpose();
-                } else {
-                  s.limits.tau_max = vectorArg(*torque_limits, "torque_limits", n);
-                  s.limits.tau_min = -s.limits.tau_max;
-                }
-              }
-              for (const Vec* x : {&s.limits.tau_max, &s.limits.tau_min}) {
-                if (x->size() != n)
-                  throw InvalidArgument("torque_limits: expected a number, a vector of shape (" +
-                                        std::to_string(n) + ",) or an array of shape (2, " +
-                                        std::to_string(n) + ") (lower; upper), got " +
-                                        std::to_string(x->size()) + " bounds");
-                for (Eigen::Index i = 0; i < n; ++i) {
-                  const double xi = (*x)[i];
-                  if (std::isnan(xi))
-                    throw InvalidArgument("torque_limits: expected numbers (inf: no bound), got "
-                                          "NaN at index " + std::to_string(i));
-                  if (std::isfinite(xi) && std::abs(xi) > kInputBound)
-                    throw InvalidArgument("torque_limits: expected |x| <= " +
-                                          detail::fmt(kInputBound) + " or inf (no bound), got " +
-                                          detail::fmt(xi) + " at index " + std::to_string(i));
-                }
-              }
-              for (Eigen::Index i = 0; i < n; ++i)
-                if (s.limits.tau_max[i] < s.limits.tau_min[i])
-                  throw InvalidArgument(
-                      "torque_limits: expected bounds >= 0 (|tau_i| <= bound_i) or lower <= "
-                      "upper, got " + detail::fmt(s.limits.tau_min[i]) + " > " +
-                      detail::fmt(s.limits.tau_max[i]) + " at index " + std::to_string(i));
-            }
+            if (torque_limits)
+              torqueLimitsArg(*torque_limits, system.nu(), s.limits.tau_min, s.limits.tau_max);
             for (const auto& [h, contact, name] :
                  {std::tuple{contact_a, &s.limits.contact_a, "contact_a"},
                   std::tuple{contact_b, &s.limits.contact_b, "contact_b"}}) {

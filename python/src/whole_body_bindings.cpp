@@ -10,6 +10,7 @@
 
 #include "array_arguments.hpp"
 
+#include <cmath>
 #include <optional>
 #include <string>
 
@@ -17,6 +18,8 @@ namespace nb = nanobind;
 using namespace nb::literals;
 using namespace bimanual;
 using bimanual::python::ArrayLike;
+using bimanual::python::checkGiven;
+using bimanual::python::gainMatrix;
 using bimanual::python::matrixArg;
 using bimanual::python::numberArg;
 using bimanual::python::objectArg;
@@ -32,15 +35,6 @@ namespace {
 
 using Vec = Eigen::VectorXd;
 using Mat = Eigen::MatrixXd;
-
-/// A gain: a number (times the identity) or an n x n matrix.
-Mat gainArg(ArrayLike x, int n, const char* name) {
-  double g = 0;
-  if (scalarArg(x, g)) return g * Mat::Identity(n, n);
-  return matrixArg(x, name, n, n,
-                   ("a number or a " + std::to_string(n) + "x" + std::to_string(n) + " matrix")
-                       .c_str());
-}
 
 WholeBodyReference referenceArg(const SystemModel& s, ArrayLike pose, ArrayLike v_des,
                                 ArrayLike vdot_des, std::optional<ArrayLike> com,
@@ -88,26 +82,43 @@ void bindWholeBody(nb::module_& m) {
             const SystemModel& s =
                 objectArg<SystemModel>(system_in, "system", "a bimanual.SystemModel");
             WholeBodySettings c;
-            if (W_tau) c.W_tau = matrixArg(*W_tau, "W_tau", s.nu(), s.nu());
-            if (b_tau) c.b_tau = vectorArg(*b_tau, "b_tau", s.nu());
-            c.Kp = gainArg(kp, s.k(), "kp");
-            c.Kd = gainArg(kd, s.k(), "kd");
+            const std::string nu = std::to_string(s.nu());
+            if (W_tau) {
+              c.W_tau = matrixArg(*W_tau, "W_tau", s.nu(), s.nu());
+              checkGiven(c.W_tau.size(), "W_tau", "a (" + nu + ", " + nu + ") weight");
+            }
+            if (b_tau) {
+              c.b_tau = vectorArg(*b_tau, "b_tau", s.nu());
+              checkGiven(c.b_tau.size(), "b_tau", "a vector of shape (" + nu + ",)");
+            }
+            c.Kp = gainMatrix(kp, s.k(), "kp");
+            c.Kd = gainMatrix(kd, s.k(), "kd");
             c.com_kp = numberArg(com_kp, "com_kp");
             c.com_kd = numberArg(com_kd, "com_kd");
             c.posture_kp = numberArg(posture_kp, "posture_kp");
             c.posture_kd = numberArg(posture_kd, "posture_kd");
-            if (q_posture) c.q_posture = vectorArg(*q_posture, "q_posture", s.nq());
+            if (q_posture) {
+              c.q_posture = vectorArg(*q_posture, "q_posture", s.nq());
+              checkGiven(c.q_posture.size(), "q_posture",
+                         "a configuration of shape (" + std::to_string(s.nq()) + ",)");
+            }
             c.rank_tolerance = numberArg(rank_tolerance, "rank_tolerance");
             c.task_damping = numberArg(task_damping, "task_damping");
             c.closure_tolerance = numberArg(closure_tolerance, "closure_tolerance");
             c.contact_limits = contact_limits;
             c.min_normal_force = numberArg(min_normal_force, "min_normal_force");
-            if (torque_limits) {
-              double x = 0;
-              if (scalarArg(*torque_limits, x))
-                c.tau_max = Vec::Constant(s.nu(), x);
-              else
-                c.tau_max = vectorArg(*torque_limits, "torque_limits", s.nu());
+            if (torque_limits) {  // symmetric bounds |tau_i| <= tau_max_i > 0; inf: none
+              Vec tau_min;
+              bimanual::python::torqueLimitsArg(*torque_limits, s.nu(), tau_min, c.tau_max);
+              for (Eigen::Index i = 0; i < c.tau_max.size(); ++i) {
+                if (!(tau_min[i] == -c.tau_max[i] && c.tau_max[i] > 0))
+                  throw InvalidArgument(
+                      "torque_limits: expected symmetric bounds > 0 (a number or a vector of "
+                      "shape (" + nu + ",)), got [" + detail::fmt(tau_min[i]) + ", " +
+                      detail::fmt(c.tau_max[i]) + "] at index " + std::to_string(i));
+                // no bound: one that no torque reaches (the core's bounds are finite)
+                if (std::isinf(c.tau_max[i])) c.tau_max[i] = kInputBound;
+              }
             }
             new (self) WholeBodyController(s, c);
           },
@@ -118,7 +129,7 @@ void bindWholeBody(nb::module_& m) {
           "min_normal_force"_a = 0.0, "torque_limits"_a = nb::none(),
           "contact_limits: keep the world contacts' forces in their friction pyramids and soles "
           "(a QP over the free torques when the analytic optimum breaks one); torque_limits: "
-          "|tau_i| <= bound (a number or one per actuator).")
+          "|tau_i| <= bound (a number or one per actuator; inf: no bound).")
       .def(
           "try_step",
           [](WholeBodyController& c, ArrayLike q, ArrayLike v, ArrayLike pose, ArrayLike v_des,

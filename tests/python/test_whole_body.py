@@ -282,8 +282,11 @@ def test_contact_list_errors(talos):
         system.add_grasp("nope", np.eye(4))
     with pytest.raises(InvalidArgumentError, match="already"):
         system.add_world_contact(system.frame_a)
-    with pytest.raises(InvalidArgumentError, match="grasp.placement"):
+    with pytest.raises(InvalidArgumentError, match="placement"):
         system.add_grasp(system.frame_names[-3], np.full((4, 4), np.nan))
+    for shape in ((3, 3), (0, 0), (5, 5)):  # checked before the fixed-size 4x4 copy
+        with pytest.raises(InvalidArgumentError, match="placement"):
+            system.add_grasp(system.frame_names[-3], np.eye(*shape))
     with pytest.raises(InvalidArgumentError, match="contact.friction"):
         talos_copy = talos_standing_system()
         talos_copy.add_world_contact("base_link", ContactType.POINT, -1.0)
