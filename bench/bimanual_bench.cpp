@@ -33,6 +33,8 @@
 //   kkt_reduced_cpp       the same problem with a = a_des substituted: x = (tau, lambda).
 //   proxsuite_cpp         the (a, tau, lambda) QP with ProxSuite's dense solver, warm-started from
 //                         the previous step's solution.
+//   bimanual_whole_body_cpp  WholeBodyController::tryStep, the only method of a floating-base
+//                         workload (format 2: world contacts and a CoM reference per state).
 // The bimanual rows carry the route that ran ("route"), an analytic flop count of their solve
 // ("solve_flops", see solveFlops) and the achieved rate ("solve_gflops" = solve_flops / solve
 // time), and the ratios of the targets of the k x k route (issue 10): "step_over_terms" (whole
@@ -79,6 +81,8 @@ using Eigen::VectorXd;
 struct State {
   VectorXd q, v;
   ObjectReference reference;
+  /// Format 2 (a floating base on world contacts): the object's and the CoM's reference.
+  WholeBodyReference whole_body;
 };
 
 struct Workload {
@@ -86,7 +90,15 @@ struct Workload {
   std::unique_ptr<SystemModel> system;
   MatrixXd Kp, Kd;
   std::vector<State> states;
+  bool whole_body = false;  ///< format 2: timed with WholeBodyController only
 };
+
+ContactType contactTypeNamed(const std::string& name, const std::string& path) {
+  if (name == "rigid") return ContactType::Rigid;
+  if (name == "surface") return ContactType::Surface;
+  if (name == "point") return ContactType::Point;
+  throw std::runtime_error("workload " + path + ": unknown contact type '" + name + "'");
+}
 
 /// Whitespace-separated tokens with keys, written by the Python side (bimanual.bench).
 class Reader {
@@ -143,8 +155,11 @@ std::string readFile(const std::string& path) {
 Workload readWorkload(const std::string& path) {
   Reader r(path);
   r.expect("bimanual-bench-workload");
-  if (r.integer() != 1) throw std::runtime_error("workload " + path + ": unknown format version");
+  const int version = r.integer();
+  if (version != 1 && version != 2)
+    throw std::runtime_error("workload " + path + ": unknown format version");
   Workload w;
+  w.whole_body = version == 2;
   r.expect("name");
   w.name = r.word();
   r.expect("robot_archive");
@@ -183,6 +198,19 @@ Workload readWorkload(const std::string& path) {
   w.Kp = r.matrix(k, k);
   r.expect("kd");
   w.Kd = r.matrix(k, k);
+  if (w.whole_body) {  // format 2: the world contacts (frame type friction half_x half_y)
+    r.expect("world_contacts");
+    const int n_contacts = r.integer();
+    for (int i = 0; i < n_contacts; ++i) {
+      WorldContactSpec c;
+      c.frame = r.word();
+      c.type = contactTypeNamed(r.word(), path);
+      c.friction = r.number();
+      c.half_length_x = r.number();
+      c.half_length_y = r.number();
+      s.addWorldContact(c);
+    }
+  }
   r.expect("states");
   const int n_states = r.integer();
   w.states.reserve(n_states);
@@ -194,6 +222,13 @@ Workload readWorkload(const std::string& path) {
     st.reference.rotation = r.matrix(3, 3);
     st.reference.velocity = r.vector(k);
     st.reference.acceleration = r.vector(k);
+    if (w.whole_body) {  // com, its velocity and acceleration
+      st.whole_body.object = st.reference;
+      st.whole_body.com_task = true;
+      st.whole_body.com = r.vector(3);
+      st.whole_body.com_velocity = r.vector(3);
+      st.whole_body.com_acceleration = r.vector(3);
+    }
     w.states.push_back(std::move(st));
   }
   r.expect("end");
@@ -488,6 +523,34 @@ struct ControllerMethod : Method {
   Controller controller;
 };
 
+/// WholeBodyController::tryStep on a floating base with world contacts (format 2): eq. (10) with
+/// S = [0 I] on the stacked constraints J_c, the tasks in priority (contacts; object and CoM;
+/// posture). The class keeps its terms private: solve_us is not split.
+struct WholeBodyMethod : Method {
+  explicit WholeBodyMethod(const Workload& w) : controller(*w.system, settingsFor(w)) {
+    row.method = "bimanual_whole_body_cpp";
+    row.cost = Cost::Torque;
+    row.route = "paper";
+    row.has_solve = false;
+    row.note = "WholeBodyController::tryStep (terms, the tasks' a_des by priority, eq. 10 with "
+               "S = [0 I] on the stacked grasp and world-contact constraints, eqs. 12 and 2), "
+               "then tau(); solve_us: not split (the terms are private)";
+  }
+  static WholeBodySettings settingsFor(const Workload& w) {
+    WholeBodySettings s;  // the Python binding's defaults, the object gains of the workload
+    s.Kp = w.Kp;
+    s.Kd = w.Kd;
+    return s;
+  }
+  const VectorXd& step(const State& st, Clock::time_point&) override {
+    if (!succeeded(controller.tryStep(st.q, st.v, st.whole_body))) ++failures;
+    return controller.tau();
+  }
+  void finish() override { row.extra["not_solved"] = double(failures); }
+  WholeBodyController controller;
+  long failures = 0;
+};
+
 /// The validation of a step (Controller::tryCheckInputs, tryCheckClosure) timed alone: a whole
 /// step first, then the checks after `split`, so that solve_ns is their time. Its row is folded
 /// into bimanual_cpp's (checks_us, checks_over_step).
@@ -708,6 +771,11 @@ std::vector<Row> runWorkload(const Workload& w, int repeats,
                              const std::function<bool(const std::string&)>& wants) {
   std::vector<std::unique_ptr<Method>> methods;
   std::vector<Row> skipped;
+  if (w.whole_body) {  // a floating base on world contacts: the two-grasp methods do not apply
+    methods.push_back(std::make_unique<WholeBodyMethod>(w));
+    timeInterleaved(w, repeats, methods);
+    return {std::move(methods.front()->row)};
+  }
   if (wants("pinocchio_terms_cpp")) methods.push_back(std::make_unique<TermsMethod>(w));
   for (Cost cost : {Cost::Torque, Cost::ContactForce}) {
     methods.push_back(std::make_unique<ControllerMethod>(w, cost, Route::Structured));  // reference
@@ -912,12 +980,13 @@ int main(int argc, char** argv) {
     for (std::size_t wi = 0; wi < workload_paths.size(); ++wi) {
       const Workload w = readWorkload(workload_paths[wi]);
       std::vector<Row> rows = runWorkload(w, repeats, wants);
-      std::map<Cost, std::size_t> ours;
+      std::map<Cost, std::size_t> ours;  // the reference of each cost: our step
       for (std::size_t ri = 0; ri < rows.size(); ++ri)
-        if (rows[ri].method == "bimanual_cpp") ours[rows[ri].cost] = ri;
+        if (rows[ri].method == "bimanual_cpp" || rows[ri].method == "bimanual_whole_body_cpp")
+          ours[rows[ri].cost] = ri;
       if (!tau_dir.empty()) {
-        for (Cost cost : {Cost::Torque, Cost::ContactForce})
-          writeTau(tau_dir + "/" + w.name + "_" + costName(cost) + ".txt", rows[ours[cost]].tau);
+        for (const auto& [cost, ri] : ours)
+          writeTau(tau_dir + "/" + w.name + "_" + costName(cost) + ".txt", rows[ri].tau);
         for (const Row& row : rows)  // the bounds that bind, for the same limits in TSID
           if (row.method == "limits_binding_cpp")
             writeTau(tau_dir + "/" + w.name + "_limits_bound.txt", row.bound.transpose());
@@ -930,7 +999,8 @@ int main(int argc, char** argv) {
         const Row& row = rows[ri];
         // the limits rows that bind are compared with the QP of the same limits, not with the
         // unlimited step
-        const Row* reference = row.cost == Cost::None ? nullptr : &rows[ours[row.cost]];
+        const Row* reference =
+            row.cost == Cost::None || !ours.count(row.cost) ? nullptr : &rows[ours[row.cost]];
         if (row.method == "limits_binding_cpp")
           for (const Row& other : rows)
             if (other.method == "proxsuite_limits_cpp") reference = &other;

@@ -163,7 +163,15 @@ def test_bench_fast_end_to_end(tmp_path):
     assert MACHINE_KEYS <= set(doc["machine"]) and VERSION_KEYS <= set(doc["versions"])
     assert "machine:" in proc.stdout and "versions:" in proc.stdout
     rows = doc["rows"]
-    assert {r["robot"] for r in rows} == {"planar", "baxter", "talos"}
+    assert {r["robot"] for r in rows} == {"planar", "baxter", "talos", "talos_standing",
+                                          "centauro_standing"}
+    for robot in ("talos_standing", "centauro_standing"):  # the floating-base rows
+        methods = {r["method"]: r for r in rows if r["robot"] == robot}
+        assert {"bimanual_whole_body_python", "proxsuite_whole_body_python",
+                "tsid_whole_body_python"} <= set(methods), robot
+        qp = methods["proxsuite_whole_body_python"]
+        assert qp["tau_agrees"] is True and qp["not_solved"] == 0, qp
+        assert methods["bimanual_whole_body_python"]["not_solved"] == 0
     for r in rows:
         assert ROW_KEYS <= set(r)
         assert r.get("skipped") or r["tau_agrees"] in (True, None), r
@@ -174,6 +182,9 @@ def test_bench_fast_end_to_end(tmp_path):
     ours = [r for r in cpp if r["method"] == "bimanual_cpp"]
     assert len(ours) == 6
     assert all(r["allocations_per_step"] == 0 for r in ours), "a control step allocates nothing"
+    whole = [r for r in cpp if r["method"] == "bimanual_whole_body_cpp"]
+    assert {r["robot"] for r in whole} == {"talos_standing", "centauro_standing"}
+    assert all(r["allocations_per_step"] == 0 and r["not_solved"] == 0 for r in whole), whole
     for method in ("pinocchio_terms_cpp", "kkt_cpp", "kkt_reduced_cpp", "proxsuite_cpp"):
         assert any(r["method"] == method for r in cpp), method
     for r in cpp:

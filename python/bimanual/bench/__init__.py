@@ -2,11 +2,13 @@
 
 Answers, on this machine and in one run, how much a control step of [Shahbazi]'s analytic
 controller costs next to the same problem solved as a QP (what TSID, OpenSoT or mc_rtc would
-solve), for the paper's planar system, Baxter's two arms and TALOS's torso and arms (issue 5).
+solve), for the paper's planar system, Baxter's two arms and TALOS's torso and arms (issue 5),
+and of the whole-body step on a floating base (TALOS and CENTAURO standing with a box).
 
 The package, from the bottom up:
 
     workloads    the robots, the constraint-consistent states, the files the C++ binary reads
+    whole_body   the floating-base workloads (WholeBodyController) and their methods
     methods      the methods timed from Python: bimanual's Python call, Pinocchio's Python terms,
                  the Python QP (ProxSuite, qpsolvers) and TSID (in its own interpreter)
     tsid_worker  the TSID timing loop, a plain script run inside TSID's virtual environment

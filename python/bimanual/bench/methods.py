@@ -11,6 +11,10 @@
                                     hold a free object, so it solves a comparable-size problem,
                                     not the same one, and its tau is not compared
 
+The floating-base workloads (TALOS and CENTAURO standing) have their own rows,
+bimanual_whole_body_python, proxsuite_whole_body_python and tsid_whole_body_python
+(:mod:`bimanual.bench.whole_body`).
+
 The QP: arms' dynamics M a + h = S^T tau + J^T lambda (nv rows), object's dynamics
 M_o (J_ob a + Jdot_ob v) + h_o = -G_o^T lambda (k rows), the motion a = a_des of eq. (21)
 (nv rows; it satisfies the grasp constraint J_g a + Jdot_g v = 0, whose rows would be
@@ -354,6 +358,41 @@ def setup_tsid() -> str:
     return str(python)
 
 
+def check_tsid_python(python: str | None) -> None:
+    """Raises RuntimeError with the skip hint unless `python` is an interpreter that exists."""
+    if not python:
+        raise RuntimeError("TSID is not configured: " + TSID_SKIP_HINT)
+    if not Path(python).exists():
+        raise RuntimeError(f"TSID interpreter {python} does not exist: " + TSID_SKIP_HINT)
+
+
+def run_tsid_worker(job: dict, python: str | None) -> dict:
+    """Runs tsid_worker.py on `job` in TSID's interpreter `python`; returns its output. Raises
+    RuntimeError with a reason (TSID not configured, the worker failed)."""
+    check_tsid_python(python)
+    with tempfile.TemporaryDirectory() as tmp:
+        job_path, out = Path(tmp) / "job.json", Path(tmp) / "out.json"
+        job_path.write_text(json.dumps(job))
+        r = subprocess.run([python, "-I", str(TSID_WORKER), str(job_path), str(out)],
+                           capture_output=True, text=True, timeout=600)
+        if r.returncode != 0 or not out.is_file():
+            tail = (r.stderr or r.stdout).strip().splitlines()[-3:]
+            raise RuntimeError(f"TSID ({python}) failed with exit code {r.returncode}: "
+                               + " | ".join(tail))
+        return json.loads(out.read_text())
+
+
+def tsid_timing(res: dict) -> dict:
+    """The row's numbers from the worker's output (TSID's tau is never compared)."""
+    med, p10, p90 = quantiles(res["whole_ns"])
+    return {
+        "median_us": med, "p10_us": p10, "p90_us": p90, "solve_us": quantiles(res["solve_ns"])[0],
+        "samples": len(res["whole_ns"]), "tau": None, "tau_comparable": False,
+        "tsid_version": res["tsid"], "tsid_pin_version": res["pin"],
+        "n_variables": res["n_var"], "n_equalities": res["n_eq"], "n_inequalities": res["n_in"],
+        "not_solved": res["failed"]}
+
+
 def time_tsid_python(w: Workload, repeats: int, python: str | None,
                      tau_bounds: np.ndarray | None = None) -> dict:
     """Times TSID in `python` (a separate environment), with ``tau_bounds`` as its actuation
@@ -361,37 +400,20 @@ def time_tsid_python(w: Workload, repeats: int, python: str | None,
     if w.urdf is None:
         raise RuntimeError("TSID loads robots from URDF; this model is built in code, and its "
                            "6-D contacts would be rank-deficient in a planar model")
-    if not python:
-        raise RuntimeError("TSID is not configured: " + TSID_SKIP_HINT)
-    if not Path(python).exists():
-        raise RuntimeError(f"TSID interpreter {python} does not exist: " + TSID_SKIP_HINT)
+    check_tsid_python(python)
     ctrl = Controller(w.system, kp=KP, kd=KD)
     states = []
     for s in w.states:
         ctrl.step(s.q, s.v, w.pose_argument(s), s.v_des, s.vdot_des)
         states.append({"q": s.q.tolist(), "v": s.v.tolist(), "a_des": ctrl.a_des.tolist()})
-    with tempfile.TemporaryDirectory() as tmp:
-        job, out = Path(tmp) / "job.json", Path(tmp) / "out.json"
-        job.write_text(json.dumps({
-            "urdf": w.urdf, "locked_joints": list(w.locked_joints),
-            "joint_names": list(w.system.joint_names),
-            "frames": [w.system.frame_a, w.system.frame_b], "states": states,
-            "repeats": repeats,
-            "tau_bounds": None if tau_bounds is None else np.asarray(tau_bounds).tolist()}))
-        r = subprocess.run([python, "-I", str(TSID_WORKER), str(job), str(out)],
-                           capture_output=True, text=True, timeout=600)
-        if r.returncode != 0 or not out.is_file():
-            tail = (r.stderr or r.stdout).strip().splitlines()[-3:]
-            raise RuntimeError(f"TSID ({python}) failed with exit code {r.returncode}: "
-                               + " | ".join(tail))
-        res = json.loads(out.read_text())
-    med, p10, p90 = quantiles(res["whole_ns"])
+    res = run_tsid_worker({
+        "urdf": w.urdf, "locked_joints": list(w.locked_joints),
+        "joint_names": list(w.system.joint_names),
+        "frames": [w.system.frame_a, w.system.frame_b], "states": states,
+        "repeats": repeats,
+        "tau_bounds": None if tau_bounds is None else np.asarray(tau_bounds).tolist()}, python)
     return {
-        "median_us": med, "p10_us": p10, "p90_us": p90, "solve_us": quantiles(res["solve_ns"])[0],
-        "samples": len(res["whole_ns"]), "tau": None, "tau_comparable": False,
-        "tsid_version": res["tsid"], "tsid_pin_version": res["pin"],
-        "n_variables": res["n_var"], "n_equalities": res["n_eq"], "n_inequalities": res["n_in"],
-        "not_solved": res["failed"],
+        **tsid_timing(res),
         "note": (f"TSID {res['tsid']} (Pinocchio {res['pin']}, separate environment): both hands "
                  f"as rigid Contact6d (fixed in the world, friction pyramids), "
                  + ("the torque bounds of limits_binding_cpp as actuation bounds, "

@@ -20,6 +20,8 @@ import numpy as np
 
 #: A tau agrees with bimanual_cpp's when max |dtau| / max(1, max |tau|) <= this on every state.
 TAU_TOLERANCE = 1e-6
+#: TSID's rows: a comparable problem, not the same one (their tau is never compared).
+TSID_METHODS = ("tsid_python", "tsid_limits_python", "tsid_whole_body_python")
 BEGIN_MARKER = "<!-- bench:begin -->"
 END_MARKER = "<!-- bench:end -->"
 
@@ -69,7 +71,7 @@ def format_table(doc: dict) -> str:
                           "skipped", "", "", "", "", "", "", "", "", ""))
             continue
         tau_ok = r.get("tau_agrees")
-        if r["method"] == "tsid_python":
+        if r["method"] in ("tsid_python", "tsid_whole_body_python"):
             tau_ok_s = "n/a"
         else:
             tau_ok_s = _fmt(tau_ok) if tau_ok is not None else "-"
@@ -89,7 +91,7 @@ def format_table(doc: dict) -> str:
             seen.add(r["skipped"])
             lines.append(f"skipped {r['method']} ({r['robot']}): {r['skipped']}")
     for s in doc.get("skipped", []):
-        if s["reason"] not in seen and s["method"] != "tsid_python":
+        if s["reason"] not in seen and s["method"] not in TSID_METHODS:
             seen.add(s["reason"])
             lines.append(f"skipped {s['method']}: {s['reason']}")
     lines.append("")
@@ -97,13 +99,19 @@ def format_table(doc: dict) -> str:
         "median/p10/p90: whole control step (q, v, reference) -> tau, Pinocchio terms included "
         "[us]; solve: after the shared terms; allocs: heap allocations per step; tau ok: tau "
         f"agrees with bimanual_cpp to {TAU_TOLERANCE:g} on every state; x ours: ratio to "
-        "bimanual_cpp with the same cost (torque for rows without a cost); solve flop: "
+        "bimanual_cpp with the same cost (torque for rows without a cost); on the floating-base "
+        "workloads (*_standing) both are to bimanual_whole_body_cpp (WholeBodyController), or "
+        "without the C++ row tau is compared with bimanual_whole_body_python; solve flop: "
         "floating-point operations of our solve counted from the dimensions (bench/"
         "bimanual_bench.cpp, solveFlops), GFLOP/s: their rate over the solve's median time.")
     tsid = [r for r in doc["rows"] if r["method"] == "tsid_python" and not r.get("skipped")]
     if tsid:
         lines.append("tsid_python solves a comparable-size problem (both hands as rigid contacts "
                      "with the world, no object), not the same one: its tau is not compared.")
+    if any(r["method"] == "tsid_whole_body_python" and not r.get("skipped") for r in doc["rows"]):
+        lines.append("tsid_whole_body_python solves a comparable problem, not the same one: TSID's "
+                     "own floating-base formulation (world contacts, CoM, both hands as SE3 tasks, "
+                     "posture; the hands hold no object): its tau is not compared.")
     lines += target_lines(doc)
     lines += terms_lines(doc.get("terms_algorithms"))
     return "\n".join(lines)
@@ -227,6 +235,10 @@ README_METHODS = {
     "proxsuite_python": "ProxSuite dense QP (Python)",
     "tsid_python": "TSID, two hand contacts (Python)†",
     "tsid_limits_python": "TSID, two hand contacts, the same torque bounds (Python)†",
+    "bimanual_whole_body_cpp": "**bimanual WholeBodyController, C++** (floating base)",
+    "bimanual_whole_body_python": "bimanual WholeBodyController, one Python call",
+    "proxsuite_whole_body_python": "ProxSuite dense QP in (q̈, τ, λ_c) (Python)",
+    "tsid_whole_body_python": "TSID, its floating-base formulation (Python)‡",
 }
 
 
@@ -264,7 +276,8 @@ def readme_section(doc: dict) -> str:
         if r is None or r.get("skipped") or r.get(field_name) is None:
             return "–"
         s = _fmt(r[field_name])
-        if r.get(ratio_name) is not None and r["method"] != "bimanual_cpp":
+        if r.get(ratio_name) is not None and r["method"] not in ("bimanual_cpp",
+                                                                 "bimanual_whole_body_cpp"):
             s += f" ({_ratio(r[ratio_name])})"
         return s
 
@@ -282,7 +295,7 @@ def readme_section(doc: dict) -> str:
         t = costs.get("torque") or costs.get(None)
         c = costs.get("contact_force")
         agrees = [r.get("tau_agrees") for r in costs.values() if r.get("tau_agrees") is not None]
-        ok = "n/a" if method == "tsid_python" else (
+        ok = "n/a" if method in ("tsid_python", "tsid_whole_body_python") else (
             "–" if not agrees else "yes" if all(agrees) else "**no**")
         out.append(f"| {robot} (n={n}, k={k}) | {method_name(method)} | "
                    f"{cell(t, 'median_us', 'ratio_to_bimanual_cpp')} | "
@@ -301,6 +314,13 @@ def readme_section(doc: dict) -> str:
                    "not the same one, so its τ is not compared; its terms are its own.")
     elif tsid:
         out.append(f"TSID: not measured ({tsid[0]['skipped']}).")
+    if any(r["method"] == "tsid_whole_body_python" and not r.get("skipped") for r in doc["rows"]):
+        out.append("‡ TSID's own floating-base formulation (free-flyer robot, the world contacts as "
+                   "rigid contacts with friction pyramids, CoM, both hands as SE3 tasks and a "
+                   "posture task): a comparable problem, not the same one (its hands hold no "
+                   "object), so its τ is not compared. The floating-base rows (*_standing) are "
+                   "compared with, and their ratios taken to, bimanual's WholeBodyController in "
+                   "C++.")
     entries = target_values(doc)
     if entries:
         out += ["", "The targets of the k × k route in this run (met, or missed by how much):", "",

@@ -15,6 +15,8 @@ control step from the same (q, v, reference) to tau as the Python ones:
     limits_binding_cpp              ... with |tau_i| <= 97 % of the unlimited step's largest:
                                     a bound binds, the QP over the k internal forces
     proxsuite_limits_cpp            the (a, tau, lambda) QP with the same torque bounds
+    bimanual_whole_body_cpp         WholeBodyController::tryStep: the only C++ method of the
+                                    floating-base workloads (talos_standing, centauro_standing)
 
 The QP is the one of :mod:`bimanual.bench.methods`. The scaling study times the C++ methods and
 bimanual's Python call on two serial arms of growing length (:func:`workloads.chain_system`).
@@ -38,7 +40,7 @@ import numpy as np
 
 import bimanual
 from bimanual._core import InvalidArgumentError
-from bimanual.bench import methods, output
+from bimanual.bench import methods, output, whole_body
 from bimanual.bench.terms import run_terms_binary
 from bimanual.bench.output import TAU_TOLERANCE
 from bimanual.bench.workloads import (
@@ -151,7 +153,7 @@ def _versions(cpp: dict | None, rows: list[dict], qp_backend: str | None) -> dic
     v["pinocchio_cpp"] = cpp.get("pinocchio") if cpp else None
     v["proxsuite_cpp"] = cpp.get("proxsuite") if cpp else None
     for r in rows:
-        if r["method"] == "tsid_python" and r.get("tsid_version"):
+        if r["method"] in output.TSID_METHODS and r.get("tsid_version"):
             v["tsid"] = r["tsid_version"]
             v["tsid_pin"] = r["tsid_pin_version"]
     if qp_backend:
@@ -204,10 +206,16 @@ def _cpp_row(w: Workload, m: dict) -> dict:
     return r
 
 
+#: The C++ step every row of a robot is compared with: the two-grasp Controller's, or on a
+#: floating-base workload the WholeBodyController's.
+REFERENCE_METHODS = ("bimanual_cpp", "bimanual_whole_body_cpp")
+
+
 def _finish_rows(rows: list[dict], taus: dict, reference_taus: dict) -> None:
-    """tau_agrees against the reference tau of the same robot and cost; ratios to bimanual_cpp."""
+    """tau_agrees against the reference tau of the same robot and cost; ratios to bimanual_cpp
+    (bimanual_whole_body_cpp on the floating-base workloads)."""
     ours = {(r["robot"], r["cost"]): r for r in rows
-            if r["method"] == "bimanual_cpp" and r.get("median_us") is not None}
+            if r["method"] in REFERENCE_METHODS and r.get("median_us") is not None}
     for i, r in enumerate(rows):
         if r.get("skipped"):
             continue
@@ -234,9 +242,51 @@ class _Rows:
     cpp: dict | None = None  # the binary's JSON (compiler, versions)
 
 
+#: What an older binary says of a format-2 workload, and what the table says instead.
+OLD_BINARY = ("the C++ benchmark binary predates the floating-base workloads (workload format 2): "
+              "rebuild it (`pip install .`, CMake option BIMANUAL_BUILD_BENCHMARKS=ON) or give "
+              "--binary PATH")
+
+
+def _time_whole_body(out: _Rows, w: Workload, binary: Path | None, folder: Path,
+                     repeats: int, tsid_python: str | None) -> None:
+    """The rows of a floating-base workload: WholeBodyController in C++ and Python, the same
+    problem as a ProxSuite QP, TSID's own floating-base formulation."""
+    name = "bimanual_whole_body_cpp"
+    if binary is not None:
+        try:
+            out.cpp = run_binary(binary, [w], folder, repeats, [name])
+            cw = out.cpp["workloads"][0]
+            for m in cw["rows"]:
+                out.rows.append(_cpp_row(w, m))
+                if m["method"] == name and not m.get("skipped"):
+                    out.reference_taus[(w.name, m["cost"])] = cw["tau"][m["cost"]]
+        except (RuntimeError, OSError, ValueError) as e:
+            reason = OLD_BINARY if "unknown format version" in str(e) else str(e)
+            log(f"bench: the C++ binary failed on {w.name}: {reason}")
+            out.rows.append(_row(w, name, "torque", None, "cpp", reason))
+            out.skipped.append({"method": name, "robot": w.name, "reason": reason})
+    py = [whole_body.bimanual_whole_body_method(w), whole_body.proxsuite_whole_body_method(w)]
+    for m, res in zip(py, methods.time_interleaved(w.states, repeats, py)):
+        out.rows.append(_row(w, m.method, m.cost, res, "python"))
+        out.taus[len(out.rows) - 1] = res["tau"]
+        if m.method == "bimanual_whole_body_python" and (w.name, m.cost) not in out.reference_taus:
+            out.reference_taus[(w.name, m.cost)] = res["tau"]  # no C++: ours in Python
+    try:
+        res = whole_body.time_tsid_whole_body_python(w, repeats, tsid_python)
+        out.rows.append(_row(w, "tsid_whole_body_python", None, res, "python"))
+    except RuntimeError as e:
+        out.rows.append(_row(w, "tsid_whole_body_python", None, None, "python", str(e)))
+        out.skipped.append({"method": "tsid_whole_body_python", "robot": w.name,
+                            "reason": str(e)})
+
+
 def _time_robot(out: _Rows, w: Workload, binary: Path | None, folder: Path, repeats: int,
                 qp_backend: str | None, tsid_python: str | None) -> None:
     """The rows of one robot: C++ (if the binary is there), Python (passes interleaved), TSID."""
+    if w.whole_body:
+        _time_whole_body(out, w, binary, folder, repeats, tsid_python)
+        return
     if binary is not None:
         try:
             out.cpp = run_binary(binary, [w], folder, repeats)
@@ -336,6 +386,7 @@ def run_benchmark(robots=ROBOTS, n_states: int = 300, repeats: int = 10, scaling
                 "description": w.description, "control_period_s": CONTROL_PERIOD,
                 "max_closure_error": w.closure_error,
                 "max_constraint_velocity": w.constraint_velocity_error,
+                **({"motion": w.extra["motion"]} if "motion" in w.extra else {}),
                 "generation_s": time.perf_counter() - t0})
             log(f"bench: {name} (n = {w.n}, k = {w.k}): {len(w.states)} states, closure error "
                 f"<= {w.closure_error:.1e}")
@@ -365,11 +416,20 @@ def run_benchmark(robots=ROBOTS, n_states: int = 300, repeats: int = 10, scaling
             "solve_us": "median of the part after the shared Pinocchio terms",
             "tau_agrees": (f"max |tau - tau_bimanual_cpp| / max(1, max |tau_bimanual_cpp|) <= "
                            f"{TAU_TOLERANCE:g} on every state (vs bimanual_python when the C++ "
-                           f"binary is unavailable); null where no tau is compared"),
+                           f"binary is unavailable; on the floating-base workloads vs "
+                           f"bimanual_whole_body_cpp, else bimanual_whole_body_python); null "
+                           f"where no tau is compared"),
             "qp": ("x = (a, tau, lambda); equalities: M a + h = S^T tau + J^T lambda, "
                    "M_o (J_ob a + Jdot_ob v) + h_o = -G_o^T lambda, a = a_des (eq. 21); cost "
                    "1/2 tau^T tau (torque) or 1/2 lambda^T lambda (contact_force); kkt_reduced "
                    "substitutes a = a_des"),
+            "whole_body_qp": ("the floating-base workloads: x = (a, tau, lambda_c); equalities: "
+                              "M_hat a + h_hat = S^T tau + J_c^T lambda_c (S = [0 I], J_c the "
+                              "stacked grasp and world-contact constraints), a = a_des of the "
+                              "WholeBodyController; cost 1/2 tau^T tau"),
+            "ratio_to_bimanual_cpp": ("median over bimanual_cpp's of the same robot and cost "
+                                      "(bimanual_whole_body_cpp's on the floating-base "
+                                      "workloads; rows without a cost: the torque cost)"),
             "proxsuite_eps_abs": methods.PROXSUITE_EPS_ABS,
             "object_gains": {"kp": KP, "kd": KD},
             "workloads": workload_info,
@@ -428,10 +488,11 @@ def main(args: argparse.Namespace) -> int:
         print("tau DISAGREES for: " + ", ".join(f"{r['robot']}/{r['method']}/{r['cost']}"
                                                for r in bad))
         status = 1
-    allocating = [r for r in doc["rows"] + doc["scaling"] if r["method"] == "bimanual_cpp"
+    allocating = [r for r in doc["rows"] + doc["scaling"] if r["method"] in REFERENCE_METHODS
                   and (r.get("allocations_per_step") or 0) > 0]
     if allocating:
-        print("bimanual_cpp ALLOCATES in a control step: " + ", ".join(
-            f"{r['robot']}/{r['cost']}: {r['allocations_per_step']:g}" for r in allocating))
+        print("bimanual's C++ step ALLOCATES: " + ", ".join(
+            f"{r['robot']}/{r['method']}/{r['cost']}: {r['allocations_per_step']:g}"
+            for r in allocating))
         status = 1
     return status

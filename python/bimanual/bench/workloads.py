@@ -8,7 +8,10 @@ Gauss-Newton steps. The reference of each state is the object's pose and velocit
 ahead on the same motion, so that the PD terms of eq. (21) are not zero.
 
 A workload is written to a text file (:func:`write_workload`) that the C++ binary
-bench/bimanual_bench reads, so that both languages time the same states.
+bench/bimanual_bench reads, so that both languages time the same states. The floating-base
+workloads (TALOS and CENTAURO standing, WholeBodyController) are built in
+:mod:`bimanual.bench.whole_body`; their file (format 2) adds the world contacts and a CoM
+reference per state.
 """
 
 from __future__ import annotations
@@ -44,7 +47,7 @@ CONTROL_PERIOD = 0.005
 REFERENCE_LOOKAHEAD = 3
 #: Object PD gains of eq. (21) (the Controller's defaults), for every method.
 KP, KD = 100.0, 20.0
-ROBOTS = ("planar", "baxter", "talos")
+ROBOTS = ("planar", "baxter", "talos", "talos_standing", "centauro_standing")
 
 
 def log(msg: str) -> None:
@@ -59,6 +62,10 @@ class State:
     pose_des: np.ndarray  # (4, 4) object reference, world
     v_des: np.ndarray  # (k)
     vdot_des: np.ndarray  # (k)
+    #: The CoM reference of a whole-body state (position, velocity, acceleration); None otherwise.
+    com_des: np.ndarray | None = None
+    vcom_des: np.ndarray | None = None
+    acom_des: np.ndarray | None = None
 
 
 @dataclass
@@ -74,6 +81,8 @@ class Workload:
     closure_error: float = 0.0
     constraint_velocity_error: float = 0.0
     extra: dict = field(default_factory=dict)
+    #: A floating base on world contacts, timed with WholeBodyController (bench/whole_body.py).
+    whole_body: bool = False
 
     @property
     def n(self) -> int:
@@ -231,6 +240,10 @@ def closed_chain_states(system: SystemModel, n_states: int, seed: int = 0,
 def make_workload(name: str, n_states: int, seed: int = 0) -> Workload:
     """One of ROBOTS, or "planar_chain_<links>" / "spatial_chain_<links>" (scaling study)."""
     urdf, locked = None, ()
+    if name in ("talos_standing", "centauro_standing"):  # floating base: bench/whole_body.py
+        from bimanual.bench.whole_body import make_whole_body_workload
+
+        return make_whole_body_workload(name, n_states, seed)
     if name == "planar":
         system = paper_planar_system()
         desc = "[Shahbazi] section IV: two planar 3-link arms, 2 kg object"
@@ -275,7 +288,7 @@ def write_workload(w: Workload, folder: Path) -> Path:
 
     obj = s.object
     lines = [
-        "bimanual-bench-workload 1",
+        f"bimanual-bench-workload {2 if w.whole_body else 1}",
         f"name {w.name}",
         f"robot_archive {archive}",
         f"frames {s.frame_a} {s.frame_b}",
@@ -291,11 +304,19 @@ def write_workload(w: Workload, folder: Path) -> Path:
         f"reference_configuration {nums(s.reference_configuration)}",
         f"kp {nums(KP * np.eye(k))}",
         f"kd {nums(KD * np.eye(k))}",
-        f"states {len(w.states)}",
     ]
+    if w.whole_body:  # format 2: the world contacts, and a CoM reference per state
+        lines.append(f"world_contacts {len(s.world_contacts)}")
+        for c in s.world_contacts:
+            lines.append(f"{c['frame']} {c['type'].name.lower()} {c['friction']!r} "
+                         f"{c['half_length_x']!r} {c['half_length_y']!r}")
+    lines.append(f"states {len(w.states)}")
     for st in w.states:
-        lines.append(" ".join([nums(st.q), nums(st.v), nums(st.pose_des[:3, 3]),
-                               nums(st.pose_des[:3, :3]), nums(st.v_des), nums(st.vdot_des)]))
+        row = [nums(st.q), nums(st.v), nums(st.pose_des[:3, 3]), nums(st.pose_des[:3, :3]),
+               nums(st.v_des), nums(st.vdot_des)]
+        if w.whole_body:
+            row += [nums(st.com_des), nums(st.vcom_des), nums(st.acom_des)]
+        lines.append(" ".join(row))
     lines.append("end")
     path = folder / f"{w.name}.workload.txt"
     path.write_text("\n".join(lines) + "\n")
