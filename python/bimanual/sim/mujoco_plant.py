@@ -275,7 +275,7 @@ class MujocoPlant:
             self.t += self.step_s
             if i == 0:
                 lam_after, a_after = self._hand_wrenches(), self._a()
-                world_after = self._world_wrenches()
+                world_after = self._world_wrenches() if self.floating else None
             worst = np.maximum(worst, self._closure())
             if self.released and not self.dropped:
                 self.dropped = bool(np.any(self._pad_contacts() == 0))
