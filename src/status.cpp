@@ -61,7 +61,8 @@ std::string describe(const StepReport& r) {
     case Check::ConstraintRank:
       msg << r.what << ": smallest |diag(R)| = " << fmt(r.value) << " <= rank_tolerance = "
           << fmt(r.bound) << " (rank " << r.received << " of " << r.expected
-          << "): the contacts constrain dependent directions, or an arm or a leg is singular";
+          << "): at this q the contacts constrain dependent directions, or an arm or a leg is "
+             "singular";
       break;
     case Check::TaskRank:
       msg << "object task: [J_g; J_ob] must have rank 2k = " << r.expected

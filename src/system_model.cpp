@@ -8,11 +8,37 @@
 #include <pinocchio/algorithm/kinematics.hpp>
 #include <pinocchio/multibody.hpp>
 
+#include <algorithm>
+#include <cctype>
 #include <sstream>
+#include <utility>
+#include <vector>
 
 namespace bimanual {
 
 namespace {
+constexpr std::size_t kFramesListed = 60;   ///< a model with more frames gets the closest names
+constexpr std::size_t kClosestListed = 10;
+constexpr std::size_t kLongestRanked = 256;  ///< longer unknown names get the whole list
+
+/// Levenshtein distance of two names, case-insensitive.
+std::size_t editDistance(const std::string& a, const std::string& b) {
+  std::vector<std::size_t> row(b.size() + 1);
+  for (std::size_t j = 0; j <= b.size(); ++j) row[j] = j;
+  for (std::size_t i = 1; i <= a.size(); ++i) {
+    std::size_t diagonal = row[0];
+    row[0] = i;
+    for (std::size_t j = 1; j <= b.size(); ++j) {
+      const std::size_t above = row[j];
+      const bool same = std::tolower(static_cast<unsigned char>(a[i - 1])) ==
+                        std::tolower(static_cast<unsigned char>(b[j - 1]));
+      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diagonal + (same ? 0 : 1)});
+      diagonal = above;
+    }
+  }
+  return row[b.size()];
+}
+
 pinocchio::FrameIndex findFrame(const pinocchio::Model& model, const std::string& name,
                                 const char* argument) {
   if (!model.existFrame(name)) {
@@ -23,8 +49,27 @@ pinocchio::FrameIndex findFrame(const pinocchio::Model& model, const std::string
                              ", not a joint, body, fixed-joint, operational or sensor frame "
                              "(an inconsistent model or archive)");
     std::ostringstream msg;
-    msg << argument << ": unknown frame '" << name << "'; the model's frames are:";
-    for (const auto& f : model.frames) msg << " " << f.name;
+    const std::string shown = name.size() <= 80 ? "'" + name + "'"
+                                                : "'" + name.substr(0, 60) + "...' (" +
+                                                      std::to_string(name.size()) + " characters)";
+    msg << argument << ": unknown frame " << shown << "; ";
+    if (model.frames.size() <= kFramesListed || name.size() > kLongestRanked) {
+      // (a name longer than any frame's is not ranked: its distances cost |name| per frame)
+      msg << "the model's frames are:";
+      for (const auto& f : model.frames) msg << " " << f.name;
+    } else {  // a humanoid has over a hundred: the closest names, not a wall of text
+      // names that contain the given one first (right_hand: right_hand_link), then by distance
+      std::vector<std::pair<std::size_t, std::string>> ranked;
+      for (const auto& f : model.frames) {
+        const bool contains = f.name.find(name) != std::string::npos;
+        ranked.emplace_back(editDistance(name, f.name) + (contains ? 0 : 1000), f.name);
+      }
+      std::stable_sort(ranked.begin(), ranked.end(),
+                       [](const auto& x, const auto& y) { return x.first < y.first; });
+      msg << "the closest of the model's " << model.frames.size() << " frames are:";
+      for (std::size_t i = 0; i < kClosestListed; ++i) msg << " " << ranked[i].second;
+      msg << " (SystemModel.frame_names lists them all)";
+    }
     throw UnknownFrame(msg.str());
   }
   return model.getFrameId(name);

@@ -217,8 +217,9 @@ TEST(Errors, UnknownFrameListsFramesBaxter) {
         SystemModel::fromUrdfFile(baxterUrdfPath(), "right_hand", "left_gripper",
                                   TaskSpace::Spatial, ObjectModel{});
       },
-      "^frame_a: unknown frame 'right_hand'; the model's frames are: universe .* left_gripper .* right_gripper ",
-      "unknown frame in a URDF");
+      "^frame_a: unknown frame 'right_hand'; the closest of the model's 114 frames are: "
+      "(\\S+ )*right_\\w+ .*\\(SystemModel.frame_names lists them all\\)$",
+      "unknown frame in a URDF: the closest names of a large model");
   expectThrowMatching<InvalidArgument>(
       [&] {
         SystemModel::fromUrdfFile(baxterUrdfPath(), "right_gripper", "left_gripper",
