@@ -37,13 +37,15 @@ def _settings(n: int):
 @pytest.fixture(scope="module", autouse=True)
 def warm():
     import fixtures
+    import whole_body_cases
 
     fixtures.warm()  # the systems every worker inherits
     yield
     # Drop the sites' closures and the cached systems before the interpreter exits, so that
     # nanobind finds no instance alive at shutdown.
     gen.SITES.clear()
-    for f in (fixtures.system, fixtures.terms, fixtures.state):
+    for f in (fixtures.system, fixtures.terms, fixtures.state, whole_body_cases.system,
+              whole_body_cases.state):
         f.cache_clear()
 
 
@@ -80,6 +82,8 @@ def test_sites_cover_the_public_api():
     """The drawn API inputs reach every kind of entry point the enumerated cases do."""
     targets = {s.target for s in gen.sites()}
     for expected in ("free functions", "Controller(...)", "Controller methods", "ModelFreeController",
-                     "ObjectModel", "SystemModel setters", "paper_planar_system"):
+                     "ObjectModel", "SystemModel setters", "paper_planar_system",
+                     "WholeBodyController(...)", "WholeBodyController methods",
+                     "SystemModel contacts"):
         assert expected in targets, sorted(targets)
     assert len(gen.sites()) >= 100

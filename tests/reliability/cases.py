@@ -10,7 +10,8 @@ it is stable across runs and machines (``baseline.json`` is keyed by it).
 
 The variants below are the generic part of the generator: given one valid argument, they yield
 the bad and extreme versions of it with the expected validity. The entry-point modules
-(``api_cases``, ``singular_cases``, ``model_cases``, ``scenario_cases``, ``cli_cases``) combine
+(``api_cases``, ``singular_cases``, ``whole_body_cases``, ``model_cases``, ``scenario_cases``,
+``cli_cases``) combine
 them with valid arguments; ``generate(seed)`` collects all of them in a fixed order.
 """
 
@@ -267,9 +268,11 @@ def generate(seed: int = 0) -> list:
     import model_cases
     import scenario_cases
     import singular_cases
+    import whole_body_cases
 
     cases = []
-    for module in (api_cases, singular_cases, model_cases, scenario_cases, cli_cases):
+    for module in (api_cases, singular_cases, whole_body_cases, model_cases, scenario_cases,
+                   cli_cases):
         cases.extend(module.cases(np.random.default_rng(seed)))
     seen = {}
     for c in cases:

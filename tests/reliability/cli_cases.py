@@ -19,6 +19,8 @@ from cases import Case
 TARGET = "CLI"
 PLANAR = "{repo}/scenarios/planar_paper.toml"
 BAXTER = "{repo}/scenarios/baxter_box.toml"
+TALOS = "{repo}/scenarios/talos_box_standing.toml"  #: a floating base on its soles
+CENTAURO = "{repo}/scenarios/centauro_box_standing.toml"  #: a floating base on its wheels
 SIM = ("--short", "--no-video", "--out", "{tmp}/out")  #: a quick simulate run (0.5 s simulated)
 BENCH = ("bench", "--fast", "--no-scaling", "--robots", "planar", "--states", "5", "--repeats", "1")
 RATE = "{repo}/sweeps/rate.toml"
@@ -47,6 +49,26 @@ def _controls() -> Iterator[Case]:
     yield cli("control", ["sweep", RATE, *SWEEP], True)
     for command in ("simulate", "bench", "reproduce", "example", "sweep"):
         yield cli("control", [command, "--help"], True)
+    for scenario in (TALOS, CENTAURO):  # the whole body, on both plants
+        for plant in ("pinocchio", "mujoco"):
+            yield cli("control", ["simulate", scenario, *SIM, "--plant", plant], True)
+
+
+def _standing() -> Iterator[Case]:
+    """A floating-base scenario's own keys, overridden with what they must refuse."""
+    sets = [("robot.contacts=[]", ("contacts",)), ("robot.floating_base=false", ("contacts",)),
+            ("robot.base_position=[0,0,nan]", ("base_position",)),
+            ("robot.base_rpy_deg=[0,1e300,0]", ("base_rpy_deg",)),
+            ('robot.contacts=[{frame="nope",type="surface"}]', ("frame",)),
+            ('robot.contacts=[{frame="left_sole_link",type="wheel"}]', ("type",)),
+            ('robot.contacts=[{frame="left_sole_link",type="surface",friction=-1}]', ("friction",)),
+            ('robot.contacts=[{frame="left_sole_link",type="surface",half_lengths=[0,0.1]}]',
+             ("half_lengths",)),
+            ("controller.com_kp=-1", ("com_kp",)), ("controller.com_kd=nan", ("com_kd",)),
+            ("controller.torque_limits=-5", ("torque_limits",))]
+    for text, expect in sets:  # the label keeps the cut call texts apart
+        yield cli("flag", ["simulate", TALOS, *SIM, "--set", text], False, expect,
+                  label=" ".join(expect) + (" " + text.split(",")[-1] if "{" in text else ""))
 
 
 def _flags() -> Iterator[Case]:
@@ -188,4 +210,4 @@ def open_bytes(path: str) -> bytes:
 
 def cases(rng: np.random.Generator) -> list:
     del rng
-    return [*_controls(), *_flags(), *_files(), *_outputs()]
+    return [*_controls(), *_flags(), *_standing(), *_files(), *_outputs()]

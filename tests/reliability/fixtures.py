@@ -131,3 +131,6 @@ def warm() -> None:
     for name in ("paper", "authors", "baxter"):
         state(name)
         terms(name)
+    import whole_body_cases
+
+    whole_body_cases.warm()

@@ -136,6 +136,12 @@ def _file_for(path: tuple) -> tuple:
     if top == "grasp" or (path[:2] == ("plant", "mujoco")
                           and any(path[-1].startswith(p) for p in surface_keys)):
         return "baxter_box_friction.toml", ()  # a surface grasp: its keys have an effect
+    if "contacts" in path:  # a floating base's world contacts: the point contacts have a radius
+        return ("centauro_box_standing.toml" if path[-1] == "radius"
+                else "talos_box_standing.toml"), ()
+    if path[:2] in (("robot", "floating_base"), ("robot", "base_position"),
+                    ("robot", "base_rpy_deg")) or path[-1] in ("com_task", "com_kp", "com_kd"):
+        return "talos_box_standing.toml", ()
     if top in ("robot", "object") and path[-1] not in ("builtin", "variant") or "waypoints" in path:
         return "baxter_box.toml", ()
     if path[:2] == ("controller", "model_free"):
@@ -149,7 +155,8 @@ def _overrides() -> Iterator[Case]:
     from bimanual.study.schema import schema_keys
 
     for name in ("planar_paper.toml", "baxter_box.toml", "centauro_box.toml",
-                 "baxter_box_friction.toml", "baxter_heavy_box.toml"):
+                 "baxter_box_friction.toml", "baxter_heavy_box.toml", "talos_box_standing.toml",
+                 "centauro_box_standing.toml"):
         yield Case("control", TARGET, f"load_scenario({name})", True,
                    run=lambda name=name: load_and_build(SCENARIOS / name))
     for file, extra in (("planar_paper.toml", ("controller.cost=contact_force",)),
