@@ -41,6 +41,8 @@ SCENARIOS = ROOT / "scenarios"
 SHIPPED = sorted(SCENARIOS.glob("*.toml"))
 BAXTER = SCENARIOS / "baxter_box.toml"
 PLANAR = SCENARIOS / "planar_paper.toml"
+TALOS = SCENARIOS / "talos_box_standing.toml"  # a floating base on its soles
+CENTAURO = SCENARIOS / "centauro_box_standing.toml"  # on point contacts (radius)
 MODULES = (reader, schema, scenario)
 
 #: Keys that only the built-in planar system takes (every other key is tested on baxter_box).
@@ -56,6 +58,9 @@ def base_doc(path: tuple) -> tuple:
     """(document, file) in which the key at ``path`` has an effect."""
     if path in BUILTIN_ONLY:
         return doc_of(PLANAR), PLANAR
+    if "contacts" in path:  # the world contacts of a floating base
+        file = CENTAURO if path[-1] == "radius" else TALOS
+        return doc_of(file), file
     doc = doc_of(BAXTER)
     if path[:2] == ("controller", "model_free"):
         doc["controller"] = {k: v for k, v in doc["controller"].items() if not k.startswith("posture")}
