@@ -72,14 +72,15 @@ class WholeBodyControl:
         status = c.try_step(s.q, s.v, *ref, **com)
         if status == Status.INFEASIBLE:  # no torque within the limits: stop, say where
             self.stop_reason = f"infeasible: {c.last_report.describe()}"
-            self.extras = {"whole_body_status": "infeasible"}
+            self.extras = {"limit_status": "infeasible"}
             return np.zeros(c.system.nu)
         if status not in SUCCEEDED:
             c.step(s.q, s.v, *ref, **com)  # raises the failed check's exception
         tau = np.array(c.tau)
         forces = np.array(c.constraint_forces)
         margin = c.contact_margin
-        self.extras = {"whole_body_status": status.name.lower(),
+        # the step's status in the names of metrics.LIMIT_STATUSES (summary's status_counts)
+        self.extras = {"limit_status": "analytic" if status == Status.OK else status.name.lower(),
                        "world_forces_hat": forces[self.n_grasp_rows:],
                        "contact_margin": float(margin["margin"])}
         if self.effort is not None:  # the commanded torque against the robot's limits

@@ -42,7 +42,8 @@ def limits_studies(scenario_file, overrides: list, setup, summary: dict, short: 
     if c.torque_limits != "none":
         out["without_torque_limits"] = variant(scenario_file, overrides,
                                                ["controller.torque_limits=none"], short)
-        if setup.system.task_space.name == "SPATIAL":
+        two_grasps = setup.system.grasp_count == 2 and not setup.system.world_contacts
+        if setup.system.task_space.name == "SPATIAL" and two_grasps:  # the two-grasp hold's
             result = limits_analysis.mass_thresholds(setup.system, np.asarray(setup.q0),
                                                      effort_limits(setup.system))
             out["static_mass_analysis"] = {
