@@ -10,20 +10,6 @@
 namespace bimanual::testing {
 namespace {
 
-template <typename Exception, typename F>
-void expectThrowMatching(F&& f, const std::string& pattern, const std::string& what) {
-  SCOPED_TRACE(what);
-  try {
-    f();
-    ADD_FAILURE() << what << ": expected an exception matching /" << pattern << "/, got none";
-  } catch (const Exception& e) {
-    EXPECT_TRUE(std::regex_search(e.what(), std::regex(pattern)))
-        << what << ": message\n  " << e.what() << "\ndoes not match /" << pattern << "/";
-  } catch (const std::exception& e) {
-    ADD_FAILURE() << what << ": wrong exception type, message: " << e.what();
-  }
-}
-
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kInf = std::numeric_limits<double>::infinity();
 

@@ -13,10 +13,27 @@
 
 #include <memory>
 #include <random>
+#include <regex>
 #include <string>
 #include <vector>
 
 namespace bimanual::testing {
+
+/// Expects f() to throw an Exception whose message matches the regular expression `pattern`
+/// (another exception type, or none, is a failure naming `what`).
+template <typename Exception, typename F>
+void expectThrowMatching(F&& f, const std::string& pattern, const std::string& what) {
+  SCOPED_TRACE(what);
+  try {
+    f();
+    ADD_FAILURE() << what << ": expected an exception matching /" << pattern << "/, got none";
+  } catch (const Exception& e) {
+    EXPECT_TRUE(std::regex_search(e.what(), std::regex(pattern)))
+        << what << ": message\n  " << e.what() << "\ndoes not match /" << pattern << "/";
+  } catch (const std::exception& e) {
+    ADD_FAILURE() << what << ": wrong exception type, message: " << e.what();
+  }
+}
 
 /// Expects a and b of the same shape with max |a - b| <= tol; prints both on failure.
 void expectClose(const Eigen::Ref<const Eigen::MatrixXd>& a,

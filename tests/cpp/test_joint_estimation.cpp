@@ -33,20 +33,6 @@
 namespace bimanual::testing {
 namespace {
 
-template <typename Exception, typename F>
-void expectThrowMatching(F&& f, const std::string& pattern, const std::string& what) {
-  SCOPED_TRACE(what);
-  try {
-    f();
-    ADD_FAILURE() << what << ": expected an exception matching /" << pattern << "/, got none";
-  } catch (const Exception& e) {
-    EXPECT_TRUE(std::regex_search(e.what(), std::regex(pattern)))
-        << what << ": message\n  " << e.what() << "\ndoes not match /" << pattern << "/";
-  } catch (const std::exception& e) {
-    ADD_FAILURE() << what << ": wrong exception type, message: " << e.what();
-  }
-}
-
 // --- the plant: arms alone, a constant wrench at each grasp frame --------------------------------
 
 /// The arms of `s` under the torque tau (S^T tau on the joints), damping D v and a constant

@@ -47,20 +47,6 @@ double maxAbs(const Eigen::Ref<const Eigen::MatrixXd>& x) {
   return x.size() == 0 ? 0.0 : x.cwiseAbs().maxCoeff();
 }
 
-template <typename Exception, typename F>
-void expectThrowMatching(F&& f, const std::string& pattern, const std::string& what) {
-  SCOPED_TRACE(what);
-  try {
-    f();
-    ADD_FAILURE() << what << ": expected an exception matching /" << pattern << "/, got none";
-  } catch (const Exception& e) {
-    EXPECT_TRUE(std::regex_search(e.what(), std::regex(pattern)))
-        << what << ": message\n  " << e.what() << "\ndoes not match /" << pattern << "/";
-  } catch (const std::exception& e) {
-    ADD_FAILURE() << what << ": wrong exception type, message: " << e.what();
-  }
-}
-
 // --- systems -----------------------------------------------------------------------------------
 
 /// URDF text of three planar 3-link arms (revolute about z, links 0.5 m and 1 kg, 0.05 m wide)

@@ -216,10 +216,12 @@ class PythonQp:
                 f"compute_terms")
 
 
-def proxsuite_python_method(w: Workload, cost: str) -> PyMethod:
+def proxsuite_dense_method(name: str, cost: str, qp_data, note) -> PyMethod:
+    """ProxSuite's dense solver on the equality QP of `qp_data` (H, g, A, b filled by
+    ``assemble(i, s)``, which returns the start of solve_us; ``tau(x)``), warm-started from the
+    previous step; ``note(version, qp_us, iterations)`` says what was timed."""
     import proxsuite
 
-    qp_data = PythonQp(w, cost)
     qp = proxsuite.proxqp.dense.QP(qp_data.n_x, qp_data.n_eq, 0)
     qp.settings.eps_abs = PROXSUITE_EPS_ABS
     qp.settings.eps_rel = 0.0
@@ -248,12 +250,20 @@ def proxsuite_python_method(w: Workload, cost: str) -> PyMethod:
         it = state["iterations"] / max(1, state["solves"])
         qp_us = quantiles(solver_ns)[0]
         return {"mean_iterations": it, "not_solved": state["failed"], "qp_solver_us": qp_us,
-                "note": (f"ProxSuite {proxsuite.__version__} dense QP in (a, tau, lambda) from "
-                         f"Python {qp_data.describe()}; eps_abs {PROXSUITE_EPS_ABS:g}, warm "
-                         f"start; of the solve, the ProxSuite calls (update + solve) take "
-                         f"{qp_us:.1f} us (median); mean {it:.1f} iterations")}
+                "n_variables": qp_data.n_x, "n_equalities": qp_data.n_eq,
+                "note": note(proxsuite.__version__, qp_us, it)}
 
-    return PyMethod("proxsuite_python", cost, step, info)
+    return PyMethod(name, cost, step, info)
+
+
+def proxsuite_python_method(w: Workload, cost: str) -> PyMethod:
+    qp_data = PythonQp(w, cost)
+    return proxsuite_dense_method(
+        "proxsuite_python", cost, qp_data, lambda version, qp_us, it: (
+            f"ProxSuite {version} dense QP in (a, tau, lambda) from Python "
+            f"{qp_data.describe()}; eps_abs {PROXSUITE_EPS_ABS:g}, warm start; of the solve, the "
+            f"ProxSuite calls (update + solve) take {qp_us:.1f} us (median); mean {it:.1f} "
+            f"iterations"))
 
 
 def qpsolvers_backend() -> tuple[str | None, str]:

@@ -36,7 +36,7 @@ import pinocchio as pin
 
 from bimanual import (
     ContactType, InvalidArgumentError, Status, WholeBodyController, example_robot_data_dir)
-from bimanual.bench.methods import PROXSUITE_EPS_ABS, PyMethod, quantiles
+from bimanual.bench.methods import PROXSUITE_EPS_ABS, PyMethod, proxsuite_dense_method
 from bimanual.bench.workloads import (
     CONTROL_PERIOD, KD, KP, REFERENCE_LOOKAHEAD, State, Workload)
 from bimanual.contact_systems import (
@@ -252,7 +252,7 @@ class WholeBodyQp:
         self.A[:nv, nv:nv + nu] = -np.asarray(s.actuation).T
         self.A[nv:, :nv] = np.eye(nv)
 
-    def assemble(self, i: int) -> int:
+    def assemble(self, i: int, _s: State | None = None) -> int:
         """The terms at state i into A and b; returns perf_counter_ns() after the controller's
         step (the start of solve_us)."""
         c, nv = self.ctrl, self.nv
@@ -269,48 +269,16 @@ class WholeBodyQp:
 
 
 def proxsuite_whole_body_method(w: Workload):
-    import proxsuite
-
     qp_data = WholeBodyQp(w)
-    qp = proxsuite.proxqp.dense.QP(qp_data.n_x, qp_data.n_eq, 0)
-    qp.settings.eps_abs = PROXSUITE_EPS_ABS
-    qp.settings.eps_rel = 0.0
-    qp.settings.verbose = False
-    qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
-    state = {"init": False, "iterations": 0, "solves": 0, "failed": 0}
-    solver_ns: list[int] = []
-    solved = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
-
-    def step(i, s):
-        t1 = qp_data.assemble(i)
-        t2 = time.perf_counter_ns()
-        if not state["init"]:
-            qp.init(qp_data.H, qp_data.g, qp_data.A, qp_data.b, None, None, None)
-            state["init"] = True
-        else:
-            qp.update(H=qp_data.H, g=qp_data.g, A=qp_data.A, b=qp_data.b)
-        qp.solve()
-        solver_ns.append(time.perf_counter_ns() - t2)
-        state["iterations"] += qp.results.info.iter
-        state["solves"] += 1
-        state["failed"] += qp.results.info.status != solved
-        return qp_data.tau(qp.results.x).copy(), t1
-
-    def info():
-        it = state["iterations"] / max(1, state["solves"])
-        qp_us = quantiles(solver_ns)[0]
-        return {"mean_iterations": it, "not_solved": state["failed"], "qp_solver_us": qp_us,
-                "n_variables": qp_data.n_x, "n_equalities": qp_data.n_eq,
-                "note": (f"ProxSuite {proxsuite.__version__} dense QP in (a, tau, lambda_c) from "
-                         f"Python ({qp_data.n_x} variables, {qp_data.n_eq} equalities: "
-                         f"M_hat a + h_hat = S^T tau + J_c^T lambda_c, a = a_des), cost "
-                         f"1/2 tau^T tau; M_hat, h_hat, J_c and a_des from one "
-                         f"WholeBodyController.try_step (which also computes the analytic "
-                         f"tau: the whole step counts it), solve_us: after it; eps_abs "
-                         f"{PROXSUITE_EPS_ABS:g}, warm start; the ProxSuite calls (update + "
-                         f"solve) take {qp_us:.1f} us (median); mean {it:.1f} iterations")}
-
-    return PyMethod("proxsuite_whole_body_python", "torque", step, info)
+    return proxsuite_dense_method(
+        "proxsuite_whole_body_python", "torque", qp_data, lambda version, qp_us, it: (
+            f"ProxSuite {version} dense QP in (a, tau, lambda_c) from Python ({qp_data.n_x} "
+            f"variables, {qp_data.n_eq} equalities: M_hat a + h_hat = S^T tau + J_c^T lambda_c, "
+            f"a = a_des), cost 1/2 tau^T tau; M_hat, h_hat, J_c and a_des from one "
+            f"WholeBodyController.try_step (which also computes the analytic tau: the whole step "
+            f"counts it), solve_us: after it; eps_abs {PROXSUITE_EPS_ABS:g}, warm start; the "
+            f"ProxSuite calls (update + solve) take {qp_us:.1f} us (median); mean {it:.1f} "
+            f"iterations"))
 
 
 # --- TSID's job ----------------------------------------------------------------------------------
