@@ -136,8 +136,10 @@ if(BIMANUAL_BUILD_PYTHON)
   nanobind_add_stub(_core_stub MODULE _core OUTPUT _core.pyi
                     PYTHON_PATH $<TARGET_FILE_DIR:_core> DEPENDS _core)
   install(FILES ${CMAKE_CURRENT_BINARY_DIR}/_core.pyi DESTINATION bimanual)
-else()
+endif()
+if(NOT SKBUILD)
   # --- CMake package for C++ users: find_package(bimanual) ---------------------------------------
+  # (not in the wheel; with the extension the core is the static PIC library, which links too)
   include(GNUInstallDirs)
   include(CMakePackageConfigHelpers)
   install(TARGETS bimanual EXPORT bimanualTargets
