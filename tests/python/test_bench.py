@@ -19,6 +19,7 @@ import bimanual
 
 from bimanual import Controller
 from bimanual.bench import methods, output, runner, workloads
+from bimanual.bench.rows import tau_check
 
 #: Keys every row carries (issue 5's schema); more may be added, none renamed.
 ROW_KEYS = {"robot", "n", "k", "method", "cost", "median_us", "p10_us", "p90_us", "solve_us",
@@ -97,11 +98,11 @@ def test_python_rows_run_and_agree():
 
 def test_tau_check_tolerance():
     ref = np.array([[10.0, -20.0], [0.1, 0.2]])
-    assert runner.tau_check(ref + 5e-7, ref)[0] is True
-    assert runner.tau_check(ref + [[1e-5, 0], [0, 0]], ref)[0] is True  # 1e-5 / 20: scaled
-    assert runner.tau_check(ref + [[0, 0], [2e-6, 0]], ref)[0] is False  # scale max(1, 0.2) = 1
-    assert runner.tau_check(ref * np.nan, ref)[0] is False
-    assert runner.tau_check(None, ref) == (None, None)
+    assert tau_check(ref + 5e-7, ref)[0] is True
+    assert tau_check(ref + [[1e-5, 0], [0, 0]], ref)[0] is True  # 1e-5 / 20: scaled
+    assert tau_check(ref + [[0, 0], [2e-6, 0]], ref)[0] is False  # scale max(1, 0.2) = 1
+    assert tau_check(ref * np.nan, ref)[0] is False
+    assert tau_check(None, ref) == (None, None)
 
 
 def _sample_doc():

@@ -9,6 +9,7 @@ The package, from the bottom up:
 
     workloads    the robots, the constraint-consistent states, the files the C++ binary reads
     whole_body   the floating-base workloads (WholeBodyController) and their methods
+    rows         the table's rows: built from each measurement, compared with our step
     methods      the methods timed from Python: bimanual's Python call, Pinocchio's Python terms,
                  the Python QP (ProxSuite, qpsolvers) and TSID (in its own interpreter)
     tsid_worker  the TSID timing loop, a plain script run inside TSID's virtual environment
